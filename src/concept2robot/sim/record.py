@@ -1,0 +1,42 @@
+"""The episode record: everything one executed trajectory produced, in plain numpy arrays.
+
+Data flows one way (task -> env -> episode record -> reward -> learner); every later stage reads
+only this record, so it is picklable and carries no simulator handles.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class EpisodeRecord:
+    task_id: int
+    seed: int
+    action: np.ndarray  # (7 + 7T,) the clipped action that was executed
+    frames: np.ndarray  # (K, H, W, 3) uint8; frame k was rendered after control step frame_steps[k]
+    frame_steps: np.ndarray  # (K,) int, 0 = the initial scene
+    ee_start: np.ndarray  # (7,) absolute start: xyz, axis-angle, gripper opening (0 closed .. 1 open)
+    ee_commanded: np.ndarray  # (T, 7) planned trajectory relative to ee_start (the model's y_1..y_T)
+    ee_reached: np.ndarray  # (T, 7) trajectory actually reached, relative to ee_start, same layout
+    object_names: tuple[str, ...]
+    object_poses: np.ndarray  # (T + 1, n_objects, 7) xyz + quaternion (x, y, z, w), row 0 = initial
+    contact: np.ndarray  # (T + 1, n_objects) bool: any robot link touches the object
+    finger_contact: np.ndarray  # (T + 1, n_objects) bool: both finger pads touch the object
+    held: np.ndarray  # (T + 1, n_objects) bool: the object is grasped (attached to the hand)
+    ee_positions: np.ndarray  # (T + 1, 3) absolute end-effector positions, row 0 = initial
+    failed: bool = False
+    failure_reason: str = ""
+    steps_executed: int = 0  # control steps run before the episode ended (T when not failed)
+    extras: dict = field(default_factory=dict)  # task-specific state (joint angles of assets, ...)
+
+    def index(self, name: str) -> int:
+        try:
+            return self.object_names.index(name)
+        except ValueError:
+            raise KeyError(f"episode has no object {name!r}; objects: {list(self.object_names)}") from None
+
+    def positions(self, name: str) -> np.ndarray:
+        """(T + 1, 3) positions of one object over the episode."""
+        return self.object_poses[:, self.index(name), :3]

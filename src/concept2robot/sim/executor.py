@@ -1,0 +1,183 @@
+"""Execute one action (goal delta + forces) in a reset world and return an EpisodeRecord.
+
+The trajectory model turns the action into T pose targets relative to the start pose; each target
+is tracked for ``SUBSTEPS`` physics steps (linearly interpolated, with velocity feed-forward).
+Targets are clipped into the robot's workspace box (documented in ``WORKSPACE``). A physics
+blow-up (NaN, exploding velocities, the hand leaving the workspace) ends the episode as failed:
+no exception escapes, and the record is truncated to the steps that were valid.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as pb
+
+from ..trajectory import TrajectoryModel
+from .control import make_controller
+from .geometry import axis_angle_to_matrix, matrix_to_axis_angle, quat_to_matrix
+from .record import EpisodeRecord
+from .world import TABLE_TOP_Z, World
+
+# Box that commanded positions are clipped into (m): in front of the robot, above the table.
+WORKSPACE = np.array([[0.15, 0.85], [-0.55, 0.55], [TABLE_TOP_Z + 0.012, 0.75]])
+# Box the reached hand position must stay in, else the episode fails ("left the workspace").
+SAFETY = np.array([[-0.1, 1.0], [-0.8, 0.8], [TABLE_TOP_Z - 0.03, 1.1]])
+MAX_OBJECT_SPEED = 6.0  # m/s: faster means the solver blew up
+MAX_JOINT_SPEED = 8.0  # rad/s
+
+
+def frame_schedule(steps: int, every: int) -> np.ndarray:
+    """Control steps after which a frame is rendered: 0 (initial), every ``every``-th, and the last."""
+    if every <= 0:
+        return np.array([0, steps])
+    return np.array(sorted({0, steps, *range(every, steps + 1, every)}))
+
+
+@dataclass
+class Timing:
+    """Wall-clock seconds spent per part of an episode (for the throughput benchmark)."""
+
+    physics: float = 0.0
+    control: float = 0.0
+    render: float = 0.0
+    other: float = 0.0
+
+    def add(self, other: "Timing") -> None:
+        self.physics += other.physics
+        self.control += other.control
+        self.render += other.render
+        self.other += other.other
+
+
+class Executor:
+    """Runs actions in one world; owns the controller so its state is reused across episodes."""
+
+    def __init__(self, world: World, model: TrajectoryModel | None = None, render_every: int = 1):
+        self.world = world
+        self.model = model or TrajectoryModel()
+        self.render_every = render_every
+        self.controller = make_controller(world, world.config.controller)
+        self.timing = Timing()
+
+    def run(self, action: np.ndarray, task_id: int = -1, seed: int = -1, track: tuple[str, ...] | None = None,
+            graspable: bool = True) -> EpisodeRecord:
+        t_start = time.perf_counter()
+        timing = Timing()
+        w = self.world
+        c = w.client
+        model = self.model
+        a = model.validate_action(action)
+        goal, forces = model.split(a)
+        plan = model.rollout(goal, forces)
+        T = model.steps
+        names = tuple(track if track is not None else w.objects.keys())
+        bodies = [w.objects[n] for n in names]
+        n_obj = len(names)
+
+        pos0, quat0, _, _ = w.ee_state()
+        rot0 = quat_to_matrix(quat0)
+        grip0 = w.gripper_opening()
+        start = np.concatenate([pos0, np.zeros(3), [grip0]])
+        targets_pos = np.clip(pos0 + plan[:, :3], WORKSPACE[:, 0], WORKSPACE[:, 1])
+        targets_grip = np.clip(grip0 + plan[:, 6], 0.0, 1.0)
+        targets_rot = [axis_angle_to_matrix(plan[t, 3:6]) @ rot0 for t in range(T)]
+
+        schedule = set(frame_schedule(T, self.render_every).tolist())
+        frames, frame_steps = [], []
+        object_poses = np.zeros((T + 1, n_obj, 7))
+        contact = np.zeros((T + 1, n_obj), bool)
+        finger_contact = np.zeros((T + 1, n_obj), bool)
+        held = np.zeros((T + 1, n_obj), bool)
+        ee_positions = np.zeros((T + 1, 3))
+        reached = np.zeros((T, 7))
+
+        def observe(k: int) -> None:
+            for i, (name, body) in enumerate(zip(names, bodies)):
+                p_, o_ = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+                object_poses[k, i, :3] = p_
+                object_poses[k, i, 3:] = o_
+                contact[k, i] = bool(pb.getContactPoints(w.robot, body, physicsClientId=c))
+                finger_contact[k, i] = contact[k, i] and w.fingers_touch(name)
+                held[k, i] = w.grasped == name
+
+        observe(0)
+        ee_positions[0] = pos0
+        if 0 in schedule:
+            t0 = time.perf_counter()
+            frames.append(w.render())
+            frame_steps.append(0)
+            timing.render += time.perf_counter() - t0
+
+        failed, reason, executed = False, "", 0
+        sub = w.config.substeps
+        dt_ctrl = sub / 240.0
+        prev_pos = pos0
+        for t in range(T):
+            w.command_gripper(targets_grip[t])
+            vel_ff = (targets_pos[t] - prev_pos) / dt_ctrl
+            for s in range(sub):
+                alpha = (s + 1) / sub
+                tp = prev_pos + alpha * (targets_pos[t] - prev_pos)
+                t0 = time.perf_counter()
+                self.controller.apply(tp, targets_rot[t], vel_ff)
+                t1 = time.perf_counter()
+                w.step()
+                t2 = time.perf_counter()
+                timing.control += t1 - t0
+                timing.physics += t2 - t1
+            prev_pos = targets_pos[t]
+            if graspable:
+                w.update_grasp(targets_grip[t])
+            pos, quat, _, _ = w.ee_state()
+            reason = self._blow_up(pos, bodies)
+            if reason:
+                failed = True
+                break
+            reached[t, :3] = pos - pos0
+            reached[t, 3:6] = matrix_to_axis_angle(quat_to_matrix(quat) @ rot0.T)
+            reached[t, 6] = w.gripper_opening()  # absolute opening; start offset removed below
+            ee_positions[t + 1] = pos
+            observe(t + 1)
+            executed = t + 1
+            if (t + 1) in schedule:
+                t0 = time.perf_counter()
+                frames.append(w.render())
+                frame_steps.append(t + 1)
+                timing.render += time.perf_counter() - t0
+        reached[:, 6] -= grip0
+        if failed:  # keep only valid rows; hold the last valid state for the rest
+            for arr in (object_poses, contact, finger_contact, held, ee_positions):
+                arr[executed + 1:] = arr[executed]
+            if executed > 0:
+                reached[executed:] = reached[executed - 1]
+            else:
+                reached[:] = 0.0
+        timing.other = time.perf_counter() - t_start - timing.physics - timing.control - timing.render
+        self.timing.add(timing)
+        cam = w.config.camera
+        return EpisodeRecord(
+            task_id=task_id, seed=seed, action=a.astype(np.float32),
+            frames=np.stack(frames) if frames else np.zeros((0, cam.height, cam.width, 3), np.uint8),
+            frame_steps=np.array(frame_steps, dtype=np.int64), ee_start=start, ee_commanded=plan,
+            ee_reached=reached, object_names=names, object_poses=object_poses, contact=contact,
+            finger_contact=finger_contact, held=held, ee_positions=ee_positions, failed=failed,
+            failure_reason=reason, steps_executed=executed,
+        )
+
+    def _blow_up(self, ee_pos: np.ndarray, bodies: list[int]) -> str:
+        w = self.world
+        c = w.client
+        if not np.all(np.isfinite(ee_pos)):
+            return "physics blow-up: non-finite hand position"
+        if np.any(ee_pos < SAFETY[:, 0]) or np.any(ee_pos > SAFETY[:, 1]):
+            return f"robot left the workspace at {np.round(ee_pos, 3).tolist()}"
+        states = pb.getJointStates(w.robot, list(range(7)), physicsClientId=c)
+        if any(not np.isfinite(s[1]) or abs(s[1]) > MAX_JOINT_SPEED for s in states):
+            return "physics blow-up: joint velocity exceeded"
+        for body in bodies:
+            lin, ang = pb.getBaseVelocity(body, physicsClientId=c)
+            if not np.all(np.isfinite(lin)) or np.linalg.norm(lin) > MAX_OBJECT_SPEED:
+                return "physics blow-up: object velocity exceeded"
+        return ""

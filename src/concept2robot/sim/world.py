@@ -1,0 +1,423 @@
+"""The PyBullet world: table, Franka Panda with its two-finger hand, static camera, task objects.
+
+Timing is one for every task (the reference mixed 1/30, 1/100 and 1/500 s):
+physics at ``PHYSICS_HZ`` = 240 Hz, one trajectory step every ``SUBSTEPS`` = 10 physics steps
+(24 Hz control), so an episode of T = 49 steps lasts 49 / 24 = 2.04 s of simulated time.
+
+The robot is pybullet_data's Panda with its (light) collision meshes used as visual meshes:
+rendering is the bottleneck and the original visual meshes (100k triangles) cost ~20 ms a frame.
+The paper used a Robotiq 2F-85 gripper, which pybullet_data does not ship; the Panda hand stands in.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet as pb
+import pybullet_data
+
+from .geometry import down_quat
+
+PHYSICS_HZ = 240
+SUBSTEPS = 10
+CONTROL_HZ = PHYSICS_HZ / SUBSTEPS
+
+ARM_JOINTS = list(range(7))
+FINGER_JOINTS = [9, 10]
+EE_LINK = 11  # panda_grasptarget: between the finger pads
+HAND_LINK = 8
+FINGER_LINKS = (9, 10)
+MOVABLE = ARM_JOINTS + FINGER_JOINTS
+REST_POSE = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.785])
+FINGER_MAX = 0.04  # each finger travels 0..4 cm: opening 1.0 = 8 cm between the pads
+
+TABLE_TOP_Z = 0.0
+
+
+# The reference's camera sat behind and above the robot base (eye (-0.09, -0.04, 0.89) looking at
+# (0.62, 0.01, 0)). With a Panda at the origin its upper arm then fills most of the 160x120 frame
+# and hides the objects (measured: the hand above an object covers every pixel of it), so the
+# default camera stands across the table facing the robot, as a Something-Something camera faces
+# the person. ``REFERENCE_CAMERA`` keeps the reference pose for comparison.
+@dataclass(frozen=True)
+class CameraConfig:
+    """Static camera across the table, above it, looking back at the robot and the objects.
+
+    It looks along -x, so "left to right" in the camera's view is +y and "away from the camera"
+    is -x (towards the robot); "behind something" is smaller x, "in front of" larger x.
+    """
+
+    eye: tuple[float, float, float] = (1.25, 0.0, 0.75)
+    target: tuple[float, float, float] = (0.45, 0.0, 0.05)
+    fov_deg: float = 40.0
+    width: int = 160
+    height: int = 120
+    near: float = 0.05
+    far: float = 3.0
+
+
+REFERENCE_CAMERA = CameraConfig(eye=(-0.09, -0.04, 0.89), target=(0.62, 0.01, 0.0))
+
+# Directions in the camera's view, as world-frame unit vectors (used by task specs).
+CAMERA_LEFT_TO_RIGHT = np.array([0.0, 1.0, 0.0])
+CAMERA_AWAY = np.array([-1.0, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    controller: str = "osc"  # "osc" (operational-space impedance) or "ik"
+    substeps: int = SUBSTEPS
+    table_half_extents: tuple[float, float, float] = (0.6, 0.6, 0.02)
+    table_center_xy: tuple[float, float] = (0.3, 0.0)
+    table_rgba: tuple[float, float, float, float] = (0.62, 0.5, 0.38, 1.0)
+    gui: bool = False
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """One rigid object: a primitive ("box", "cylinder", "sphere") or a URDF file."""
+
+    name: str
+    shape: str = "box"
+    size: tuple[float, ...] = (0.05, 0.05, 0.05)  # box: full extents; cylinder: (radius, height); sphere: (radius,)
+    rgba: tuple[float, float, float, float] = (0.8, 0.2, 0.2, 1.0)
+    mass: float = 0.2
+    friction: float = 0.8
+    rolling_friction: float = 0.0
+    spinning_friction: float = 0.001
+    urdf: str | None = None
+    scale: float = 1.0
+    fixed: bool = False
+
+    def half_height(self) -> float:
+        if self.shape == "box":
+            return self.size[2] / 2
+        if self.shape == "cylinder":
+            return self.size[1] / 2
+        if self.shape == "sphere":
+            return self.size[0]
+        return 0.03 * self.scale
+
+    def footprint_half(self) -> tuple[float, float]:
+        """Half extents in x and y of the object's unrotated footprint."""
+        if self.shape == "box":
+            return self.size[0] / 2, self.size[1] / 2
+        r = self.size[0] if self.shape in ("cylinder", "sphere") else 0.03 * self.scale
+        return r, r
+
+
+def _light_panda_urdf() -> str:
+    """Write (once) a copy of pybullet_data's Panda whose visuals are its collision meshes."""
+    root = os.path.join(pybullet_data.getDataPath(), "franka_panda")
+    src = open(os.path.join(root, "panda.urdf")).read()
+    light = src.replace("meshes/visual/", "meshes/collision/").replace("package://", root + "/")
+    light = light.replace('<color rgba="1. 1. 1. 1."/>', '<color rgba="0.92 0.92 0.92 1."/>')
+    digest = hashlib.sha1(light.encode()).hexdigest()[:12]
+    cache = os.path.join(tempfile.gettempdir(), "concept2robot")
+    os.makedirs(cache, exist_ok=True)
+    path = os.path.join(cache, f"panda_light_{digest}.urdf")
+    if not os.path.exists(path):
+        tmp = f"{path}.{os.getpid()}.tmp"
+        with open(tmp, "w") as fh:
+            fh.write(light)
+        os.replace(tmp, path)
+    return path
+
+
+class World:
+    """One physics client with the table and the robot; task objects are added and removed."""
+
+    def __init__(self, config: SimConfig | None = None):
+        self.config = config or SimConfig()
+        self.client = pb.connect(pb.GUI if self.config.gui else pb.DIRECT)
+        c = self.client
+        pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
+        pb.setGravity(0, 0, -9.81, physicsClientId=c)
+        pb.setTimeStep(1.0 / PHYSICS_HZ, physicsClientId=c)
+        pb.setPhysicsEngineParameter(numSolverIterations=50, deterministicOverlappingPairs=1, physicsClientId=c)
+        he = self.config.table_half_extents
+        cx, cy = self.config.table_center_xy
+        # The table collides here but is drawn in a separate backdrop client (see ``render``).
+        self.table = pb.createMultiBody(
+            0, pb.createCollisionShape(pb.GEOM_BOX, halfExtents=he, physicsClientId=c), self._hidden_visual(),
+            basePosition=[cx, cy, TABLE_TOP_Z - he[2]], physicsClientId=c,
+        )
+        pb.changeDynamics(self.table, -1, lateralFriction=0.6, physicsClientId=c)
+        # An invisible floor below the table catches objects pushed off it.
+        # TinyRenderer draws a body without a visual shape using its collision shape, so the floor
+        # gets a tiny visual hidden under the table (a rendered infinite plane costs ~5 ms a frame).
+        self.floor = pb.createMultiBody(
+            0, pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c), self._hidden_visual(),
+            basePosition=[0.3, 0, -0.75], physicsClientId=c,
+        )
+        self.robot = pb.loadURDF(
+            _light_panda_urdf(), [0, 0, 0], useFixedBase=True, physicsClientId=c
+        )
+        for link in FINGER_LINKS:
+            pb.changeDynamics(self.robot, link, lateralFriction=1.2, spinningFriction=0.01, physicsClientId=c)
+        info = [pb.getJointInfo(self.robot, j, physicsClientId=c) for j in ARM_JOINTS]
+        self.joint_low = np.array([i[8] for i in info])
+        self.joint_high = np.array([i[9] for i in info])
+        self.torque_limit = np.array([i[10] for i in info])
+        self.objects: dict[str, int] = {}
+        self.object_specs: dict[str, ObjectSpec] = {}
+        self.grasp_constraint: int | None = None
+        self.grasped: str | None = None
+        self._snapshot: int | None = None
+        self._backdrop_client: int | None = None
+        self._backdrop: tuple[np.ndarray, np.ndarray] | None = None
+        self._backdrop_table: int | None = None
+        self.table_rgba = self.config.table_rgba
+        cam = self.config.camera
+        self._view = pb.computeViewMatrix(cam.eye, cam.target, [0, 0, 1], physicsClientId=c)
+        self._proj = pb.computeProjectionMatrixFOV(cam.fov_deg, cam.width / cam.height, cam.near, cam.far, physicsClientId=c)
+        self.set_arm(REST_POSE, opening=1.0)
+
+    # --- lifecycle ------------------------------------------------------------------------------
+    def close(self) -> None:
+        for attr in ("client", "_backdrop_client"):
+            cid = getattr(self, attr, None)
+            if cid is not None:
+                try:
+                    pb.disconnect(cid)
+                except pb.error:
+                    pass
+                setattr(self, attr, None)
+
+    def _hidden_visual(self) -> int:
+        """A speck of a visual under the table: TinyRenderer draws a body that has no visual shape
+        with its collision shape, and a rendered table or infinite floor costs 2-5 ms a frame."""
+        return pb.createVisualShape(pb.GEOM_SPHERE, radius=0.001, rgbaColor=[0, 0, 0, 1],
+                                    visualFramePosition=[0, 0, -0.05], physicsClientId=self.client)
+
+    def __del__(self):  # a worker that drops its world frees the physics client
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    # --- objects --------------------------------------------------------------------------------
+    def add_object(self, spec: ObjectSpec, position=(0.5, 0.0, 0.1), orientation=(0, 0, 0, 1)) -> int:
+        c = self.client
+        if spec.name in self.objects:
+            raise ValueError(f"object {spec.name!r} already in the scene")
+        if spec.shape == "urdf":
+            body = pb.loadURDF(spec.urdf, position, orientation, globalScaling=spec.scale,
+                               useFixedBase=spec.fixed, physicsClientId=c)
+            if spec.rgba is not None:
+                pb.changeVisualShape(body, -1, rgbaColor=spec.rgba, physicsClientId=c)
+        else:
+            if spec.shape == "box":
+                kw = dict(halfExtents=[s / 2 for s in spec.size])
+                col = pb.createCollisionShape(pb.GEOM_BOX, physicsClientId=c, **kw)
+                vis = pb.createVisualShape(pb.GEOM_BOX, rgbaColor=spec.rgba, physicsClientId=c, **kw)
+            elif spec.shape == "cylinder":
+                col = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=spec.size[0], height=spec.size[1], physicsClientId=c)
+                vis = pb.createVisualShape(pb.GEOM_CYLINDER, radius=spec.size[0], length=spec.size[1],
+                                           rgbaColor=spec.rgba, physicsClientId=c)
+            elif spec.shape == "sphere":
+                col = pb.createCollisionShape(pb.GEOM_SPHERE, radius=spec.size[0], physicsClientId=c)
+                vis = pb.createVisualShape(pb.GEOM_SPHERE, radius=spec.size[0], rgbaColor=spec.rgba, physicsClientId=c)
+            else:
+                raise ValueError(f"unknown object shape {spec.shape!r}; use box, cylinder, sphere or urdf")
+            body = pb.createMultiBody(0.0 if spec.fixed else spec.mass, col, vis, position, orientation, physicsClientId=c)
+        pb.changeDynamics(body, -1, lateralFriction=spec.friction, rollingFriction=spec.rolling_friction,
+                          spinningFriction=spec.spinning_friction, physicsClientId=c)
+        self.objects[spec.name] = body
+        self.object_specs[spec.name] = spec
+        self._snapshot = None
+        return body
+
+    def clear_objects(self) -> None:
+        self.release()
+        for body in self.objects.values():
+            pb.removeBody(body, physicsClientId=self.client)
+        self.objects.clear()
+        self.object_specs.clear()
+        self._snapshot = None
+
+    def set_object_pose(self, name: str, position, orientation=(0, 0, 0, 1)) -> None:
+        body = self.objects[name]
+        pb.resetBasePositionAndOrientation(body, position, orientation, physicsClientId=self.client)
+        pb.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
+
+    def object_pose(self, name: str) -> np.ndarray:
+        pos, orn = pb.getBasePositionAndOrientation(self.objects[name], physicsClientId=self.client)
+        return np.array(pos + orn)
+
+    # --- snapshots: fast deterministic resets ---------------------------------------------------
+    def restore_base(self) -> None:
+        """Return to the state right after the scene was built, contact caches included."""
+        self.release()
+        if self._snapshot is None:
+            self._snapshot = pb.saveState(physicsClientId=self.client)
+        else:
+            pb.restoreState(self._snapshot, physicsClientId=self.client)
+
+    # --- robot ----------------------------------------------------------------------------------
+    def set_arm(self, q, opening: float) -> None:
+        c = self.client
+        for j, qj in zip(ARM_JOINTS, q):
+            pb.resetJointState(self.robot, j, float(qj), 0.0, physicsClientId=c)
+        for j in FINGER_JOINTS:
+            pb.resetJointState(self.robot, j, FINGER_MAX * float(opening), 0.0, physicsClientId=c)
+        # torque control needs the default velocity motors switched off
+        pb.setJointMotorControlArray(self.robot, ARM_JOINTS, pb.VELOCITY_CONTROL, forces=[0.0] * 7, physicsClientId=c)
+        self.command_gripper(opening)
+
+    def command_gripper(self, opening: float) -> None:
+        target = FINGER_MAX * float(np.clip(opening, 0.0, 1.0))
+        pb.setJointMotorControlArray(self.robot, FINGER_JOINTS, pb.POSITION_CONTROL, targetPositions=[target] * 2,
+                                     forces=[40.0, 40.0], positionGains=[0.3, 0.3], physicsClientId=self.client)
+
+    def solve_ik(self, position, orientation, iterations: int = 4) -> np.ndarray:
+        """Joint angles reaching the pose, seeded from the rest pose so the answer is deterministic."""
+        c = self.client
+        for j, qj in zip(ARM_JOINTS, REST_POSE):
+            pb.resetJointState(self.robot, j, float(qj), 0.0, physicsClientId=c)
+        ranges = list(self.joint_high - self.joint_low) + [0.04, 0.04]
+        q = REST_POSE
+        for _ in range(iterations):
+            sol = pb.calculateInverseKinematics(
+                self.robot, EE_LINK, list(position), list(orientation),
+                lowerLimits=list(self.joint_low) + [0, 0], upperLimits=list(self.joint_high) + [0.04, 0.04],
+                jointRanges=ranges, restPoses=list(REST_POSE) + [0.02, 0.02],
+                maxNumIterations=200, residualThreshold=1e-6, physicsClientId=c,
+            )
+            q = np.clip(np.array(sol[:7]), self.joint_low, self.joint_high)
+            for j, qj in zip(ARM_JOINTS, q):
+                pb.resetJointState(self.robot, j, float(qj), 0.0, physicsClientId=c)
+        return q
+
+    def place_gripper(self, position, yaw: float = 0.0, opening: float = 1.0) -> None:
+        """Teleport the arm so the gripper points down at ``position``: resets never replay motions."""
+        q = self.solve_ik(position, down_quat(yaw))
+        self.set_arm(q, opening)
+
+    def ee_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Position, quaternion, linear and angular velocity of the grasp point."""
+        ls = pb.getLinkState(self.robot, EE_LINK, computeLinkVelocity=1, computeForwardKinematics=1,
+                             physicsClientId=self.client)
+        return np.array(ls[4]), np.array(ls[5]), np.array(ls[6]), np.array(ls[7])
+
+    def gripper_opening(self) -> float:
+        s = pb.getJointStates(self.robot, FINGER_JOINTS, physicsClientId=self.client)
+        return float((s[0][0] + s[1][0]) / (2 * FINGER_MAX))
+
+    # --- grasping ---------------------------------------------------------------------------------
+    def fingers_touch(self, name: str) -> bool:
+        body = self.objects[name]
+        return all(
+            pb.getContactPoints(self.robot, body, linkIndexA=link, physicsClientId=self.client)
+            for link in FINGER_LINKS
+        )
+
+    def robot_touches(self, name: str) -> bool:
+        return bool(pb.getContactPoints(self.robot, self.objects[name], physicsClientId=self.client))
+
+    def attach(self, name: str) -> None:
+        """Grasp assist: once both pads touch the object while closing, hold it with a fixed constraint.
+
+        Friction grasps in PyBullet slip at the masses and speeds of these tasks; a constraint of
+        bounded force keeps the grasp reliable and still breaks contact physically when opened.
+        """
+        if self.grasped == name:
+            return
+        self.release()
+        c = self.client
+        body = self.objects[name]
+        hpos, horn = pb.getLinkState(self.robot, HAND_LINK, physicsClientId=c)[4:6]
+        opos, oorn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+        inv_pos, inv_orn = pb.invertTransform(hpos, horn)
+        rel_pos, rel_orn = pb.multiplyTransforms(inv_pos, inv_orn, opos, oorn)
+        self.grasp_constraint = pb.createConstraint(
+            self.robot, HAND_LINK, body, -1, pb.JOINT_FIXED, [0, 0, 0], rel_pos, [0, 0, 0],
+            parentFrameOrientation=rel_orn, physicsClientId=c,
+        )
+        pb.changeConstraint(self.grasp_constraint, maxForce=60.0, physicsClientId=c)
+        self.grasped = name
+
+    def release(self) -> None:
+        if self.grasp_constraint is not None:
+            pb.removeConstraint(self.grasp_constraint, physicsClientId=self.client)
+        self.grasp_constraint = None
+        self.grasped = None
+
+    def update_grasp(self, opening_command: float) -> None:
+        if opening_command >= 0.5:
+            if self.grasped is not None:
+                self.release()
+            return
+        if self.grasped is None:
+            for name, spec in self.object_specs.items():
+                if not spec.fixed and self.fingers_touch(name):
+                    self.attach(name)
+                    break
+
+    # --- rendering --------------------------------------------------------------------------------
+    def set_table_color(self, rgba) -> None:
+        self.table_rgba = tuple(rgba)
+        if self._backdrop_table is not None:
+            pb.changeVisualShape(self._backdrop_table, -1, rgbaColor=self.table_rgba,
+                                 physicsClientId=self._backdrop_client)
+        self._backdrop = None
+
+    def _camera_image(self, client: int) -> tuple[np.ndarray, np.ndarray]:
+        cam = self.config.camera
+        _, _, rgba, depth, _ = pb.getCameraImage(
+            cam.width, cam.height, self._view, self._proj, renderer=pb.ER_TINY_RENDERER,
+            flags=pb.ER_NO_SEGMENTATION_MASK, shadow=0, physicsClientId=client,
+        )
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(cam.height, cam.width, 4)[:, :, :3]
+        return rgb, np.asarray(depth, dtype=np.float32).reshape(cam.height, cam.width)
+
+    def _backdrop_image(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._backdrop is None:
+            if self._backdrop_client is None:
+                self._backdrop_client = pb.connect(pb.DIRECT)
+                he = self.config.table_half_extents
+                cx, cy = self.config.table_center_xy
+                self._backdrop_table = pb.createMultiBody(
+                    0, -1, pb.createVisualShape(pb.GEOM_BOX, halfExtents=he, rgbaColor=self.table_rgba,
+                                                physicsClientId=self._backdrop_client),
+                    basePosition=[cx, cy, TABLE_TOP_Z - he[2]], physicsClientId=self._backdrop_client,
+                )
+            self._backdrop = self._camera_image(self._backdrop_client)
+        return self._backdrop
+
+    def render(self) -> np.ndarray:
+        """RGB uint8 (H, W, 3) from the static camera.
+
+        Rendering cost is per covered pixel, and the table covers most of the frame, so the static
+        table is rendered once into a backdrop (colour + depth) and each frame draws only the
+        robot and objects, composited over the backdrop by depth: the same picture at half the cost.
+        """
+        back_rgb, back_depth = self._backdrop_image()
+        rgb, depth = self._camera_image(self.client)
+        front = depth < back_depth
+        return np.where(front[:, :, None], rgb, back_rgb)
+
+    def render_direct(self) -> np.ndarray:
+        """The same frame drawn in one pass with a visible table (used to check ``render``)."""
+        c = self.client
+        he = self.config.table_half_extents
+        cx, cy = self.config.table_center_xy
+        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=he, rgbaColor=self.table_rgba, physicsClientId=c)
+        body = pb.createMultiBody(0, -1, vis, basePosition=[cx, cy, TABLE_TOP_Z - he[2]], physicsClientId=c)
+        try:
+            return self._camera_image(c)[0]
+        finally:
+            pb.removeBody(body, physicsClientId=c)
+
+    def step(self) -> None:
+        pb.stepSimulation(physicsClientId=self.client)
+
+
+def quat_yaw(q) -> float:
+    x, y, z, w = q
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))

@@ -13,7 +13,8 @@ shape, or a non-uint8 image, and leave the buffer unchanged (a batch is checked 
 row is written). The training loop decides whether to skip-and-count or stop; the buffer is never
 poisoned.
 
-``save`` / ``load`` write and read one ``.npz`` (chronological order, no pickle) for resuming a run.
+``save`` / ``load`` write and read one ``.npz`` (storage order + write position, no pickle), so a resumed
+run holds, overwrites and samples exactly what the uninterrupted run would have.
 """
 from __future__ import annotations
 
@@ -206,12 +207,12 @@ class ReplayBuffer:
 
     # --- persistence ------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> None:
-        """Write one .npz (atomic replace), episodes oldest first."""
+        """Write one .npz (atomic replace) in storage order, so a resumed run samples the same episodes."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        o = self._order()
+        o = np.arange(self._size)
         meta = dict(capacity=self.capacity, max_bytes=self.max_bytes, image_shape=list(self.image_shape),
-                    action_dim=self.action_dim, total_added=self.total_added, format=1)
+                    action_dim=self.action_dim, total_added=self.total_added, next=self._next, format=1)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
         try:
             with os.fdopen(fd, "wb") as fh:
@@ -243,6 +244,6 @@ class ReplayBuffer:
             buf._rewards[:n] = z["rewards"]
             buf._success[:n] = z["successes"]
         buf._size = n
-        buf._next = n % buf.capacity  # slot 0 holds the oldest episode: it is the next to go when full
+        buf._next = int(meta["next"])
         buf.total_added = int(meta["total_added"])
         return buf

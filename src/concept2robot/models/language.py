@@ -137,11 +137,13 @@ class LanguageEncoder:
 
             verbosity = hf_logging.get_verbosity()
             hf_logging.set_verbosity_error()
+            hf_logging.disable_progress_bar()
             try:
                 tok = AutoTokenizer.from_pretrained(str(self.model_dir), local_files_only=True)
                 model = AutoModel.from_pretrained(str(self.model_dir), local_files_only=True)
             finally:
                 hf_logging.set_verbosity(verbosity)
+                hf_logging.enable_progress_bar()
             model.eval().to(self.device)
             for p in model.parameters():
                 p.requires_grad_(False)

@@ -45,7 +45,7 @@ class _Normalise(nn.Module):
 
 
 class CompactCNN(nn.Module):
-    """Small CNN: 4 stride-2 convs (32-64-128-128) with GroupNorm, two coordinate channels, MLP to 256.
+    """Small CNN: 4 stride-2 convs (16-32-64-128) with GroupNorm, two coordinate channels, MLP to 256.
 
     Why GroupNorm rather than BatchNorm: the same network acts on one image and trains on batches, and
     its output must not depend on the batch. Why coordinate channels: where the object sits matters for
@@ -53,7 +53,7 @@ class CompactCNN(nn.Module):
     fixed 4 x 5 grid (not globally), so position survives and any input size works.
     """
 
-    def __init__(self, out_dim: int = 256, channels: tuple[int, ...] = (32, 64, 128, 128), grid: tuple[int, int] = (4, 5)) -> None:
+    def __init__(self, out_dim: int = 256, channels: tuple[int, ...] = (16, 32, 64, 128), grid: tuple[int, int] = (4, 5)) -> None:
         super().__init__()
         self.out_dim = out_dim
         self.normalise = _Normalise()

@@ -62,7 +62,12 @@ class Executor:
         self.timing = Timing()
 
     def run(self, action: np.ndarray, task_id: int = -1, seed: int = -1, track: tuple[str, ...] | None = None,
-            graspable: bool = True) -> EpisodeRecord:
+            graspable: bool = True, start_opening: float | None = None) -> EpisodeRecord:
+        """Execute ``action`` from the world's current state.
+
+        ``start_opening`` is the gripper command at the start (0 closed .. 1 open); the gripper
+        channel of the trajectory is relative to it (default: the measured finger opening).
+        """
         t_start = time.perf_counter()
         timing = Timing()
         w = self.world
@@ -78,7 +83,7 @@ class Executor:
 
         pos0, quat0, _, _ = w.ee_state()
         rot0 = quat_to_matrix(quat0)
-        grip0 = w.gripper_opening()
+        grip0 = w.gripper_opening() if start_opening is None else float(start_opening)
         start = np.concatenate([pos0, np.zeros(3), [grip0]])
         targets_pos = np.clip(pos0 + plan[:, :3], WORKSPACE[:, 0], WORKSPACE[:, 1])
         targets_grip = np.clip(grip0 + plan[:, 6], 0.0, 1.0)
@@ -137,7 +142,7 @@ class Executor:
                 break
             reached[t, :3] = pos - pos0
             reached[t, 3:6] = matrix_to_axis_angle(quat_to_matrix(quat) @ rot0.T)
-            reached[t, 6] = w.gripper_opening()  # absolute opening; start offset removed below
+            reached[t, 6] = targets_grip[t] - grip0  # the gripper channel is a command
             ee_positions[t + 1] = pos
             observe(t + 1)
             executed = t + 1
@@ -146,7 +151,6 @@ class Executor:
                 frames.append(w.render())
                 frame_steps.append(t + 1)
                 timing.render += time.perf_counter() - t0
-        reached[:, 6] -= grip0
         if failed:  # keep only valid rows; hold the last valid state for the rest
             for arr in (object_poses, contact, finger_contact, held, ee_positions):
                 arr[executed + 1:] = arr[executed]

@@ -331,7 +331,8 @@ class World:
         self.release()
         c = self.client
         body = self.objects[name]
-        hpos, horn = pb.getLinkState(self.robot, HAND_LINK, physicsClientId=c)[4:6]
+        # constraint frames are relative to the link's centre of mass, not its URDF frame
+        hpos, horn = pb.getLinkState(self.robot, HAND_LINK, physicsClientId=c)[0:2]
         opos, oorn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
         inv_pos, inv_orn = pb.invertTransform(hpos, horn)
         rel_pos, rel_orn = pb.multiplyTransforms(inv_pos, inv_orn, opos, oorn)
@@ -353,7 +354,9 @@ class World:
             if self.grasped is not None:
                 self.release()
             return
-        if self.grasped is None:
+        # Something must keep the pads apart: closed fingers touching an object from one side
+        # (a poke with a closed hand) are not a grasp.
+        if self.grasped is None and self.gripper_opening() > 0.08:
             for name, spec in self.object_specs.items():
                 if not spec.fixed and self.fingers_touch(name):
                     self.attach(name)

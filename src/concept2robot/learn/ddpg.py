@@ -1,0 +1,305 @@
+"""DDPG + CEM for the stage-1 contextual bandit (one whole-trajectory action per episode).
+
+Why no bootstrapping and no target networks: each episode is a single step, so the critic's target is
+just the observed reward (MSE regression of Q(s, a) on r); the actor ascends Q(s, actor(s)), updated
+every ``actor_update_every``-th critic step (the reference: every 2nd). Actions are chosen by the actor,
+optionally refined by CEM on the critic (paper: at train and test time), then perturbed by Gaussian
+exploration noise whose sigma (a fraction of each dimension's half range) decays linearly from
+``noise_sigma_start`` to ``noise_sigma_end``. The first ``warmup_episodes`` exploring episodes use random
+actions (zero-mean Gaussian, ``warmup_sigma`` of the half range, clipped) so the critic sees a broad
+spread before the actor trusts it.
+
+Only the learner lives here; the loop (env interaction, replay filling, eval, checkpoint files,
+progress bar) is the caller's. Counting: every ``act(..., explore=True)`` call counts its B rows as B
+episodes (one action per episode in the bandit), which drives warm-up and the noise schedule.
+
+``state_dict()`` holds networks, optimisers, counters and RNG states, so ``load_state_dict`` resumes
+exactly (the replay buffer is saved separately, see ``replay.py``).
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any, Iterator, Mapping, Sequence
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from concept2robot.learn.cem import cem_search
+from concept2robot.learn.replay import Batch
+from concept2robot.models.language import LanguageEncoder, TokenFeatures
+from concept2robot.models.policy import Actor, Critic, ImagesLike, Instructions
+from concept2robot.trajectory import DOF, TrajectoryModel
+
+
+@dataclass
+class DDPGConfig:
+    """Everything that defines a learner; saved next to checkpoints as JSON."""
+
+    vision: str = "compact"  # "compact" (CPU default) or "resnet18" (paper)
+    language_model_dir: str | None = None  # None: bundled all-MiniLM-L6-v2
+    language_max_length: int = 32
+    language_cache_dir: str | None = None  # on-disk token-feature cache (optional)
+    steps: int = 49  # trajectory steps T (action = 7 + 7 T)
+    goal_only: bool = False  # H1 ablation: forces fixed at zero
+    actor_lr: float = 1e-4  # reference: 1e-5 for both, with ~500k episodes per task
+    critic_lr: float = 1e-4
+    weight_decay: float = 0.0
+    batch_size: int = 64
+    actor_update_every: int = 2
+    grad_clip_norm: float | None = 10.0
+    warmup_episodes: int = 1000
+    warmup_sigma: float = 0.5
+    noise_sigma_start: float = 0.5
+    noise_sigma_end: float = 0.1
+    noise_decay_episodes: int = 20_000
+    use_cem: bool = True  # default for act(); paper: CEM for training and test actions
+    cem_samples: int = 64
+    cem_elites: int = 6
+    cem_iterations: int = 4
+    cem_init_sigma: float = 0.1
+    replay_capacity: int = 50_000  # for the loop that builds the ReplayBuffer
+    seed: int = 0
+    device: str = "cpu"  # "cpu" or "cuda" (or "cuda:N")
+
+    def __post_init__(self) -> None:
+        if self.actor_update_every < 1 or self.batch_size < 1:
+            raise ValueError("actor_update_every and batch_size must be >= 1")
+        if not 0 <= self.noise_sigma_end <= self.noise_sigma_start:
+            raise ValueError("need 0 <= noise_sigma_end <= noise_sigma_start")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "DDPGConfig":
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"unknown DDPGConfig field(s) {unknown}")
+        return cls(**dict(d))
+
+    def save_json(self, path: str | os.PathLike) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2, sort_keys=True) + "\n")
+
+    @classmethod
+    def load_json(cls, path: str | os.PathLike) -> "DDPGConfig":
+        return cls.from_dict(json.loads(Path(path).read_text()))
+
+
+def resolve_device(name: str) -> torch.device:
+    """Honour ``--device``: refuse cuda when there is none rather than silently training on CPU."""
+    dev = torch.device(name)
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device {name!r} requested but CUDA is not available on this machine")
+    return dev
+
+
+@contextlib.contextmanager
+def _frozen(module: nn.Module) -> Iterator[None]:
+    """Module in eval mode with no parameter gradients (the actor step must not touch the critic)."""
+    was_training = module.training
+    flags = [p.requires_grad for p in module.parameters()]
+    module.eval()
+    for p in module.parameters():
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p, f in zip(module.parameters(), flags):
+            p.requires_grad_(f)
+        module.train(was_training)
+
+
+class DDPGCEM:
+    """Stage-1 learner: actor + critic + their Adam optimisers, exploration schedule and CEM."""
+
+    def __init__(self, config: DDPGConfig | None = None, language: LanguageEncoder | None = None) -> None:
+        self.config = cfg = config if config is not None else DDPGConfig()
+        self.device = resolve_device(cfg.device)
+        self.trajectory = TrajectoryModel(steps=cfg.steps, goal_only=cfg.goal_only)
+        if language is None:
+            language = LanguageEncoder(cfg.language_model_dir, cfg.language_max_length, cfg.language_cache_dir)
+        self.language = language
+        low, high = self.trajectory.action_low_high()
+        if cfg.goal_only:  # the effective action space: CEM and noise must not move the forces
+            low[DOF:] = 0.0
+            high[DOF:] = 0.0
+        self.low, self.high = low.astype(np.float32), high.astype(np.float32)
+        self.half_range = (self.high - self.low) / 2.0
+        # Deterministic init from cfg.seed without clobbering the caller's global torch RNG.
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(cfg.seed)
+            self.actor = Actor(self.trajectory, language, vision=cfg.vision).to(self.device)
+            self.critic = Critic(self.trajectory, language, vision=cfg.vision).to(self.device)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr, weight_decay=cfg.weight_decay)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr, weight_decay=cfg.weight_decay)
+        self.rng = np.random.default_rng(cfg.seed)
+        self.episodes = 0  # exploring episodes acted so far (drives warm-up and noise)
+        self.critic_steps = 0
+        self.actor_steps = 0
+
+    # --- schedule ---------------------------------------------------------------------------------
+    @property
+    def in_warmup(self) -> bool:
+        return self.episodes < self.config.warmup_episodes
+
+    def noise_sigma(self, episode: int | None = None) -> float:
+        """Exploration sigma (fraction of half range) at ``episode`` (default: now)."""
+        c = self.config
+        e = self.episodes if episode is None else episode
+        frac = min(1.0, max(0.0, (e - c.warmup_episodes) / max(1, c.noise_decay_episodes)))
+        return c.noise_sigma_start + (c.noise_sigma_end - c.noise_sigma_start) * frac
+
+    # --- acting -----------------------------------------------------------------------------------
+    def _tokens(self, instructions: Instructions) -> TokenFeatures:
+        tf = instructions if isinstance(instructions, TokenFeatures) else self.language.encode(list(instructions))
+        return tf.to(self.device)
+
+    def _images(self, images: ImagesLike) -> torch.Tensor:
+        if isinstance(images, np.ndarray):
+            images = torch.from_numpy(np.ascontiguousarray(images))
+        return images.to(self.device)
+
+    def _clip(self, a: np.ndarray) -> np.ndarray:
+        return np.clip(a, self.low, self.high).astype(np.float32)
+
+    def random_actions(self, n: int) -> np.ndarray:
+        """Warm-up actions: N(0, (warmup_sigma * half range)^2), clipped."""
+        a = self.rng.standard_normal((n, len(self.low))) * (self.config.warmup_sigma * self.half_range)
+        return self._clip(a)
+
+    @torch.no_grad()
+    def act(
+        self,
+        images: ImagesLike,
+        instructions: Instructions,
+        explore: bool = True,
+        use_cem: bool | None = None,
+    ) -> np.ndarray:
+        """Actions (B, 7 + 7T) float32 within bounds for B contexts (images uint8 (B, H, W, 3)).
+
+        ``explore``: warm-up random actions while in warm-up, else actor (+CEM) + scheduled Gaussian noise;
+        counts B episodes. ``explore=False``: deterministic actor (+CEM) action for evaluation.
+        ``use_cem`` defaults to ``config.use_cem``.
+        """
+        img = self._images(images)
+        B = img.shape[0]
+        if explore and self.in_warmup:
+            self.episodes += B
+            return self.random_actions(B)
+        tf = self._tokens(instructions)
+        use_cem = self.config.use_cem if use_cem is None else use_cem
+        self.actor.eval()
+        a = self.actor(img, tf).float().cpu().numpy().astype(np.float64)
+        self.actor.train()
+        if use_cem:
+            a, _ = self.cem(img, tf, a)
+        if explore:
+            a = a + self.rng.standard_normal(a.shape) * (self.noise_sigma() * self.half_range)
+            self.episodes += B
+        return self._clip(a)
+
+    @torch.no_grad()
+    def cem(self, images: ImagesLike, instructions: Instructions, init_actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """CEM on the critic around ``init_actions`` (B, A): (best actions, their Q) per context."""
+        c = self.config
+        with _frozen(self.critic):
+            emb = self.critic.embed(self._images(images), self._tokens(instructions))
+
+            def score(cands: np.ndarray) -> np.ndarray:
+                t = torch.from_numpy(cands.astype(np.float32)).to(self.device)
+                return self.critic.q_from_embedding(emb, t).float().cpu().numpy()
+
+            return cem_search(score, init_actions, self.low, self.high, samples=c.cem_samples, elites=c.cem_elites,
+                              iterations=c.cem_iterations, init_sigma=c.cem_init_sigma, rng=self.rng)
+
+    @torch.no_grad()
+    def q_values(self, images: ImagesLike, instructions: Instructions, actions: np.ndarray) -> np.ndarray:
+        """Critic estimates (B,) for given actions (for logging and evaluation)."""
+        with _frozen(self.critic):
+            a = torch.as_tensor(np.asarray(actions, np.float32), device=self.device)
+            return self.critic(self._images(images), self._tokens(instructions), a).float().cpu().numpy()
+
+    # --- learning ---------------------------------------------------------------------------------
+    def update(self, batch: Batch | Mapping[str, Any]) -> dict[str, float]:
+        """One critic step (MSE to reward) and, every ``actor_update_every``-th call, one actor step.
+
+        ``batch``: a replay :class:`Batch` or a mapping with ``images`` (uint8 (B, H, W, 3)),
+        ``instructions`` (B strings or TokenFeatures), ``actions`` (B, A), ``rewards`` (B,).
+        Returns ``critic_loss``, ``q_mean``, ``reward_mean``, and ``actor_loss`` / ``actor_q`` on actor steps.
+        """
+        if isinstance(batch, Mapping):
+            images, instructions, actions, rewards = (batch[k] for k in ("images", "instructions", "actions", "rewards"))
+        else:
+            images, instructions, actions, rewards = batch.images, batch.instructions, batch.actions, batch.rewards
+        c = self.config
+        img = self._images(images)
+        tf = self._tokens(instructions)
+        a = torch.as_tensor(np.asarray(actions, np.float32), device=self.device)
+        r = torch.as_tensor(np.asarray(rewards, np.float32), device=self.device).reshape(-1)
+        if not (torch.isfinite(a).all() and torch.isfinite(r).all()):
+            raise ValueError("update() got non-finite actions or rewards")
+
+        self.critic.train()
+        q = self.critic(img, tf, a)
+        critic_loss = F.mse_loss(q, r)
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        if c.grad_clip_norm:
+            nn.utils.clip_grad_norm_(self.critic.parameters(), c.grad_clip_norm)
+        self.critic_opt.step()
+        self.critic_steps += 1
+        out = {"critic_loss": float(critic_loss.detach()), "q_mean": float(q.detach().mean()), "reward_mean": float(r.mean())}
+
+        if self.critic_steps % c.actor_update_every == 0:
+            self.actor.train()
+            with _frozen(self.critic):
+                # The critic's state branch does not depend on the actor: run it without a graph.
+                with torch.no_grad():
+                    emb = self.critic.embed(img, tf)
+                q_pi = self.critic.q_from_embedding(emb, self.actor(img, tf))
+                actor_loss = -q_pi.mean()
+                self.actor_opt.zero_grad(set_to_none=True)
+                actor_loss.backward()
+            if c.grad_clip_norm:
+                nn.utils.clip_grad_norm_(self.actor.parameters(), c.grad_clip_norm)
+            self.actor_opt.step()
+            self.actor_steps += 1
+            out["actor_loss"] = float(actor_loss.detach())
+            out["actor_q"] = float(q_pi.detach().mean())
+        return out
+
+    # --- checkpoints ------------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Nets, optimisers, counters and RNG states: enough to resume bit-for-bit (with the replay file)."""
+        return {
+            "config": self.config.to_dict(),
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "counters": {"episodes": self.episodes, "critic_steps": self.critic_steps, "actor_steps": self.actor_steps},
+            "numpy_rng": self.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore a checkpoint made by :meth:`state_dict`; refuses one from an incompatible config."""
+        saved = state["config"]
+        for key in ("vision", "steps", "goal_only"):
+            if saved.get(key) != getattr(self.config, key):
+                raise ValueError(f"checkpoint has {key}={saved.get(key)!r}, this learner {getattr(self.config, key)!r}")
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.actor_opt.load_state_dict(state["actor_opt"])
+        self.critic_opt.load_state_dict(state["critic_opt"])
+        cnt = state["counters"]
+        self.episodes, self.critic_steps, self.actor_steps = int(cnt["episodes"]), int(cnt["critic_steps"]), int(cnt["actor_steps"])
+        self.rng.bit_generator.state = state["numpy_rng"]
+        torch.set_rng_state(state["torch_rng"])

@@ -1,0 +1,498 @@
+"""Training, evaluating and loading the video / image classifiers that define the reward.
+
+Optimiser: Adam (lr 1e-3) by default, because it trains every arch here without tuning on the
+small demonstration sets a CPU run produces; ``optimizer="sgd"`` gives the reference's recipe
+(lr 0.01, momentum 0.9, weight decay 1e-5) for long runs on the real set. Either way the learning
+rate is halved when the validation loss (train loss without a validation split) stops improving
+for two epochs, as in the reference.
+
+Determinism: every epoch reseeds torch from (seed, epoch) and shuffles with its own generator,
+so a run resumed from its checkpoint after epoch k continues exactly as the uninterrupted run
+(on the same device and worker count).
+
+Checkpoint (torch.save dict, loadable with ``weights_only=True``): format, arch, arch_kwargs,
+num_classes, labels (templates in id order) and their fingerprint, clip (:class:`ClipConfig`),
+config (the training arguments), epoch, model, optimizer, scheduler, history. It is rewritten
+atomically after every epoch.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import random
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from concept2robot.demos.sthsth import (
+    NUM_CLASSES,
+    ClipConfig,
+    LabelSet,
+    SthSthDataset,
+    collate_clips,
+    find_split_file,
+    load_labels,
+)
+from concept2robot.rewards.classifiers import ARCHS, default_clip, is_image_arch, make_classifier
+
+__all__ = [
+    "CHECKPOINT_FORMAT",
+    "CheckpointMismatchError",
+    "train_classifier",
+    "evaluate_classifier",
+    "load_classifier",
+    "checkpoint_info",
+]
+
+CHECKPOINT_FORMAT = "concept2robot.classifier/1"
+
+
+class CheckpointMismatchError(ValueError):
+    """A classifier checkpoint that does not fit what the caller needs; ``field`` names the mismatch."""
+
+    def __init__(self, path: str | os.PathLike, field: str, found: Any, expected: Any, hint: str = ""):
+        self.path, self.field, self.found, self.expected = str(path), field, found, expected
+        msg = f"classifier checkpoint {self.path}: {field} mismatch: checkpoint has {found!r}, expected {expected!r}"
+        super().__init__(msg + (f" ({hint})" if hint else ""))
+
+
+# --------------------------------------------------------------------------------------------
+# checkpoint helpers
+# --------------------------------------------------------------------------------------------
+def _save_atomic(obj: dict, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    os.close(fd)
+    try:
+        torch.save(obj, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _read_checkpoint(path: str | os.PathLike) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"classifier checkpoint not found: {path}")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise ValueError(f"cannot read classifier checkpoint {path}: {exc}") from exc
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+        found = ckpt.get("format") if isinstance(ckpt, dict) else type(ckpt).__name__
+        raise CheckpointMismatchError(path, "format", found, CHECKPOINT_FORMAT, "not a concept2robot classifier checkpoint")
+    return ckpt
+
+
+def _label_difference(found: list[str], expected: LabelSet) -> str:
+    if len(found) != len(expected):
+        return f"{len(found)} labels vs {len(expected)}"
+    other = LabelSet(tuple(found))
+    for i, (a, b) in enumerate(zip(other.templates, expected.templates)):
+        if LabelSet((a,)).fingerprint != LabelSet((b,)).fingerprint:
+            return f"first difference at id {i}: {a!r} vs {b!r}"
+    return "same templates"
+
+
+def _check_labels(path, ckpt_labels: list[str], expected: LabelSet) -> None:
+    fp = LabelSet(tuple(ckpt_labels)).fingerprint
+    if fp != expected.fingerprint:
+        raise CheckpointMismatchError(
+            path, "label set", f"labels {fp}", f"labels {expected.fingerprint}", _label_difference(ckpt_labels, expected)
+        )
+
+
+def checkpoint_info(path: str | os.PathLike) -> dict:
+    """Everything in a checkpoint except the weights and optimiser state (for reports and checks)."""
+    ckpt = _read_checkpoint(path)
+    return {k: v for k, v in ckpt.items() if k not in ("model", "optimizer", "scheduler")}
+
+
+def load_classifier(
+    ckpt: str | os.PathLike,
+    device: str | torch.device = "cpu",
+    *,
+    arch: str | None = None,
+    num_classes: int | None = None,
+    labels: LabelSet | None = None,
+    kind: str | None = None,
+) -> tuple[nn.Module, ClipConfig]:
+    """The trained model (eval mode, on ``device``) and the clip preprocessing it was trained with.
+
+    ``arch`` / ``num_classes`` / ``labels`` / ``kind`` ("video" or "image") are what the caller
+    needs; any disagreement raises :class:`CheckpointMismatchError` naming the field. The model also
+    carries ``c2r_arch``, ``c2r_labels`` (LabelSet) and ``c2r_clip`` for callers that need them.
+    """
+    path = Path(ckpt)
+    data = _read_checkpoint(path)
+    if data.get("arch") not in ARCHS:
+        raise CheckpointMismatchError(path, "arch", data.get("arch"), sorted(ARCHS), "unknown architecture")
+    if arch is not None and data["arch"] != arch:
+        raise CheckpointMismatchError(path, "arch", data["arch"], arch)
+    if kind is not None:
+        found_kind = "image" if is_image_arch(data["arch"]) else "video"
+        if found_kind != kind:
+            raise CheckpointMismatchError(path, "classifier kind", f"{found_kind} ({data['arch']})", kind)
+    if num_classes is not None and int(data["num_classes"]) != int(num_classes):
+        raise CheckpointMismatchError(path, "number of classes", int(data["num_classes"]), int(num_classes))
+    if len(data["labels"]) != int(data["num_classes"]):
+        raise CheckpointMismatchError(path, "number of classes", int(data["num_classes"]), len(data["labels"]), "label list length")
+    if labels is not None:
+        _check_labels(path, list(data["labels"]), labels)
+    model = make_classifier(data["arch"], num_classes=int(data["num_classes"]), **dict(data.get("arch_kwargs") or {}))
+    try:
+        model.load_state_dict(data["model"])
+    except RuntimeError as exc:
+        first = str(exc).strip().splitlines()
+        raise CheckpointMismatchError(path, "weights", "state dict", f"arch {data['arch']!r}", " ".join(first[:3])) from None
+    model.to(device).eval()
+    clip = ClipConfig.from_dict(dict(data["clip"]))
+    model.c2r_arch = data["arch"]
+    model.c2r_labels = LabelSet(tuple(data["labels"]))
+    model.c2r_clip = clip
+    return model, clip
+
+
+# --------------------------------------------------------------------------------------------
+# training
+# --------------------------------------------------------------------------------------------
+def _seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed % (2**32))
+    torch.manual_seed(seed)
+
+
+def _epoch_seed(seed: int, epoch: int) -> int:
+    return (int(seed) * 1_000_003 + int(epoch) * 7919 + 17) % (2**63)
+
+
+def _split_exists(root, split: str) -> bool:
+    try:
+        find_split_file(root, split)
+        return True
+    except FileNotFoundError:
+        return False
+
+
+def _make_optimizer(name: str, params, lr: float | None, weight_decay: float | None, momentum: float):
+    if name == "adam":
+        return torch.optim.Adam(params, lr=1e-3 if lr is None else lr, weight_decay=0.0 if weight_decay is None else weight_decay)
+    if name == "sgd":
+        return torch.optim.SGD(params, lr=0.01 if lr is None else lr, momentum=momentum, weight_decay=1e-5 if weight_decay is None else weight_decay)
+    raise ValueError(f"optimizer must be 'adam' or 'sgd', got {name!r}")
+
+
+@torch.no_grad()
+def _run_eval(model: nn.Module, loader, device) -> dict:
+    """Loss, top-1/top-5 and the (true, predicted) pairs over a loader."""
+    model.eval()
+    losses, n, top1, top5 = 0.0, 0, 0, 0
+    trues: list[int] = []
+    preds: list[int] = []
+    for batch in loader:
+        if batch is None:
+            continue
+        x, y = batch[0].to(device, non_blocking=True), batch[1].to(device)
+        logits = model(x.float())
+        losses += float(F.cross_entropy(logits, y, reduction="sum"))
+        k = min(5, logits.shape[1])
+        topk = logits.topk(k, dim=1).indices
+        top1 += int((topk[:, 0] == y).sum())
+        top5 += int((topk == y[:, None]).any(dim=1).sum())
+        n += len(y)
+        trues += y.tolist()
+        preds += topk[:, 0].tolist()
+    if n == 0:
+        return {"loss": float("nan"), "top1": float("nan"), "top5": float("nan"), "clips": 0, "true": [], "pred": []}
+    return {"loss": losses / n, "top1": top1 / n, "top5": top5 / n, "clips": n, "true": trues, "pred": preds}
+
+
+def _loader(ds, batch_size: int, shuffle: bool, num_workers: int, seed: int | None, drop_last: bool = False):
+    gen = torch.Generator().manual_seed(seed) if seed is not None else None
+    return torch.utils.data.DataLoader(
+        ds,
+        batch_size=batch_size,
+        shuffle=shuffle,
+        num_workers=num_workers,
+        collate_fn=collate_clips,
+        generator=gen,
+        drop_last=drop_last,
+        pin_memory=False,
+    )
+
+
+def train_classifier(
+    data_dir: str | os.PathLike,
+    arch: str = "compact",
+    out_ckpt: str | os.PathLike = "runs/classifier/classifier.pt",
+    epochs: int = 10,
+    batch_size: int = 16,
+    lr: float | None = None,
+    seed: int = 0,
+    device: str = "cpu",
+    *,
+    optimizer: str = "adam",
+    weight_decay: float | None = None,
+    momentum: float = 0.9,
+    clip_len: int | None = None,
+    size: int | None = None,
+    short_side: int | None = None,
+    num_workers: int = 0,
+    cache_dir: str | os.PathLike | None = None,
+    classes: Iterable[int | str] | None = None,
+    video_dir: str | os.PathLike | None = None,
+    val_split: str | None = "validation",
+    log_dir: str | os.PathLike | None = None,
+    tensorboard: bool = True,
+    progress: bool = True,
+    resume: bool = True,
+    arch_kwargs: dict | None = None,
+    label_smoothing: float = 0.0,
+) -> dict:
+    """Train a classifier on a Sth-Sth-layout data set; returns a summary (history, final metrics, paths).
+
+    The model always has one output per label-file class (174), whatever subset ``classes``
+    selects, so its outputs index the task ids directly. Resumes from ``out_ckpt`` when it exists
+    (``resume``): a checkpoint already at ``epochs`` returns at once; one trained with another
+    arch, clip or label set raises :class:`CheckpointMismatchError` instead of being overwritten.
+    TensorBoard logs go to ``log_dir`` (default: next to the checkpoint, ``<name>_tb/``).
+    """
+    from tqdm.auto import tqdm
+
+    if arch not in ARCHS:
+        raise ValueError(f"unknown classifier arch {arch!r}; choose one of {sorted(ARCHS)}")
+    t_start = time.perf_counter()
+    data_dir = Path(data_dir)
+    out_ckpt = Path(out_ckpt)
+    dev = torch.device(device)
+    clip = default_clip(arch, clip_len=clip_len, size=size, short_side=short_side)
+    arch_kwargs = dict(arch_kwargs or {})
+    _seed_everything(seed)
+
+    ds_kw = dict(
+        clip_len=clip.clip_len, size=clip.size, short_side=clip.short_side, sampling=clip.sampling,
+        cache_dir=cache_dir, classes=classes, video_dir=video_dir,
+    )
+    train_ds = SthSthDataset(data_dir, "train", train_augment=True, **ds_kw)
+    labels = train_ds.labels
+    if len(train_ds) == 0:
+        raise ValueError(f"no training videos in {data_dir}")
+    val_ds = None
+    if val_split and _split_exists(data_dir, val_split):
+        val_ds = SthSthDataset(data_dir, val_split, train_augment=False, labels=labels, **ds_kw)
+        if len(val_ds) == 0:
+            val_ds = None
+
+    config = {
+        "data_dir": str(data_dir), "epochs": int(epochs), "batch_size": int(batch_size), "lr": lr, "seed": int(seed),
+        "optimizer": optimizer, "weight_decay": weight_decay, "momentum": momentum, "classes": train_ds.classes,
+        "num_workers": int(num_workers), "label_smoothing": float(label_smoothing), "train_clips": len(train_ds),
+        "val_clips": len(val_ds) if val_ds is not None else 0,
+    }
+    model = make_classifier(arch, num_classes=len(labels), **arch_kwargs).to(dev)
+    opt = _make_optimizer(optimizer, model.parameters(), lr, weight_decay, momentum)
+    sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, mode="min", factor=0.5, patience=2)
+    history: list[dict] = []
+    start_epoch = 0
+
+    if resume and out_ckpt.exists():
+        ck = _read_checkpoint(out_ckpt)
+        if ck["arch"] != arch:
+            raise CheckpointMismatchError(out_ckpt, "arch", ck["arch"], arch, "choose another --out or delete it to start over")
+        if ClipConfig.from_dict(dict(ck["clip"])) != clip:
+            raise CheckpointMismatchError(out_ckpt, "clip config", dict(ck["clip"]), clip.to_dict(), "choose another --out")
+        _check_labels(out_ckpt, list(ck["labels"]), labels)
+        if ck.get("config", {}).get("optimizer") != optimizer:
+            raise CheckpointMismatchError(out_ckpt, "optimizer", ck.get("config", {}).get("optimizer"), optimizer)
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["optimizer"])
+        sched.load_state_dict(ck["scheduler"])
+        history = list(ck.get("history", []))
+        start_epoch = int(ck["epoch"])
+
+    writer = None
+    if tensorboard and start_epoch < epochs:
+        from torch.utils.tensorboard import SummaryWriter
+
+        writer = SummaryWriter(str(log_dir or out_ckpt.with_name(out_ckpt.stem + "_tb")))
+
+    drop_last = len(train_ds) > batch_size  # a lone last sample would be a noisy BN batch
+    try:
+        for epoch in range(start_epoch, epochs):
+            es = _epoch_seed(seed, epoch)
+            torch.manual_seed(es)
+            model.train()
+            loader = _loader(train_ds, batch_size, True, num_workers, es, drop_last)
+            bar = tqdm(loader, desc=f"{arch} epoch {epoch + 1}/{epochs}", unit="batch", disable=not progress, dynamic_ncols=True)
+            loss_sum, correct, seen = 0.0, 0, 0
+            t_epoch = time.perf_counter()
+            for batch in bar:
+                if batch is None:
+                    continue
+                x, y = batch[0].to(dev, non_blocking=True), batch[1].to(dev)
+                logits = model(x.float())
+                loss = F.cross_entropy(logits, y, label_smoothing=label_smoothing)
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+                loss_sum += float(loss) * len(y)
+                correct += int((logits.argmax(1) == y).sum())
+                seen += len(y)
+                bar.set_postfix(loss=f"{loss_sum / seen:.3f}", acc=f"{correct / seen:.2f}")
+            bar.close()
+            if seen == 0:
+                raise RuntimeError(f"epoch {epoch + 1}: every training video failed to decode (skipped {train_ds.skipped})")
+            row = {
+                "epoch": epoch + 1, "train_loss": loss_sum / seen, "train_acc": correct / seen,
+                "lr": opt.param_groups[0]["lr"], "seconds": time.perf_counter() - t_epoch, "skipped": train_ds.skipped,
+            }
+            if val_ds is not None:
+                ev = _run_eval(model, _loader(val_ds, batch_size, False, num_workers, None), dev)
+                row.update(val_loss=ev["loss"], val_top1=ev["top1"], val_top5=ev["top5"])
+            monitor = row.get("val_loss", row["train_loss"])
+            sched.step(monitor if math.isfinite(monitor) else row["train_loss"])
+            history.append(row)
+            if writer is not None:
+                for key in ("train_loss", "train_acc", "val_loss", "val_top1", "val_top5", "lr"):
+                    if key in row:
+                        group, _, name = key.partition("_")
+                        writer.add_scalar(f"{group}/{name}" if name else key, row[key], epoch + 1)
+                writer.flush()
+            _save_atomic(
+                {
+                    "format": CHECKPOINT_FORMAT,
+                    "arch": arch,
+                    "arch_kwargs": arch_kwargs,
+                    "num_classes": len(labels),
+                    "labels": list(labels.templates),
+                    "labels_fingerprint": labels.fingerprint,
+                    "clip": clip.to_dict(),
+                    "config": config,
+                    "epoch": epoch + 1,
+                    "model": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+                    "optimizer": opt.state_dict(),
+                    "scheduler": sched.state_dict(),
+                    "history": history,
+                },
+                out_ckpt,
+            )
+            if progress:
+                shown = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()}
+                tqdm.write(f"epoch {epoch + 1}: {shown}")
+    finally:
+        if writer is not None:
+            writer.close()
+    last = history[-1] if history else {}
+    return {
+        "ckpt": str(out_ckpt),
+        "arch": arch,
+        "epochs": len(history),
+        "resumed_from": start_epoch,
+        "history": history,
+        "train_loss": last.get("train_loss"),
+        "train_acc": last.get("train_acc"),
+        "val_top1": last.get("val_top1"),
+        "val_top5": last.get("val_top5"),
+        "skipped": train_ds.skipped + (val_ds.skipped if val_ds is not None else 0),
+        "seconds": time.perf_counter() - t_start,
+        "clip": clip.to_dict(),
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# evaluation
+# --------------------------------------------------------------------------------------------
+def _confusion_png(path: Path, true: list[int], pred: list[int], labels: LabelSet, title: str) -> Path:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    present = sorted(set(true) | set(pred))
+    pos = {c: i for i, c in enumerate(present)}
+    m = np.zeros((len(present), len(present)), dtype=np.int64)
+    for t, p in zip(true, pred):
+        m[pos[t], pos[p]] += 1
+    n = len(present)
+    side = min(24.0, 3.0 + 0.35 * n)
+    fig = Figure(figsize=(side + 2, side))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    rows = m.sum(axis=1, keepdims=True)
+    norm = np.divide(m, rows, out=np.zeros_like(m, dtype=float), where=rows > 0)
+    im = ax.imshow(norm, cmap="Blues", vmin=0, vmax=1)
+    fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label="fraction of true class")
+    if n <= 40:
+        names = [f"{c}: {labels.template(c)[:32]}" for c in present]
+        ax.set_xticks(range(n), names, rotation=90, fontsize=7)
+        ax.set_yticks(range(n), names, fontsize=7)
+        if n <= 15:
+            for i in range(n):
+                for j in range(n):
+                    if m[i, j]:
+                        ax.text(j, i, str(m[i, j]), ha="center", va="center", fontsize=8, color="white" if norm[i, j] > 0.5 else "black")
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    return path
+
+
+def evaluate_classifier(
+    data_dir: str | os.PathLike,
+    ckpt: str | os.PathLike,
+    split: str = "validation",
+    batch_size: int = 16,
+    device: str = "cpu",
+    *,
+    num_workers: int = 0,
+    video_dir: str | os.PathLike | None = None,
+    cache_dir: str | os.PathLike | None = None,
+    classes: Iterable[int | str] | None = None,
+    confusion_png: str | os.PathLike | bool = True,
+) -> dict:
+    """Top-1 / top-5, per-class accuracy (template -> accuracy, classes present) and a confusion PNG.
+
+    The PNG goes to ``confusion_png`` (a path), next to the checkpoint by default
+    (``<ckpt stem>_<split>_confusion.png``), or nowhere with ``False``.
+    """
+    model, clip = load_classifier(ckpt, device)
+    labels: LabelSet = model.c2r_labels
+    ds = SthSthDataset(
+        data_dir, split, clip_len=clip.clip_len, size=clip.size, train_augment=False, cache_dir=cache_dir,
+        classes=classes, short_side=clip.short_side, sampling=clip.sampling, video_dir=video_dir, labels=labels,
+    )
+    ev = _run_eval(model, _loader(ds, batch_size, False, num_workers, None), torch.device(device))
+    per_class: dict[str, float] = {}
+    per_class_count: dict[str, int] = {}
+    true, pred = np.array(ev["true"], dtype=int), np.array(ev["pred"], dtype=int)
+    for c in sorted(set(ev["true"])):
+        sel = true == c
+        per_class[labels.template(c)] = float((pred[sel] == c).mean())
+        per_class_count[labels.template(c)] = int(sel.sum())
+    png = None
+    if confusion_png and ev["clips"]:
+        target = Path(confusion_png) if not isinstance(confusion_png, bool) else Path(ckpt).with_name(f"{Path(ckpt).stem}_{ds.split}_confusion.png")
+        png = str(_confusion_png(target, ev["true"], ev["pred"], labels, f"{Path(ckpt).name} on {ds.split}: top-1 {ev['top1']:.3f}"))
+    return {
+        "split": ds.split,
+        "ckpt": str(ckpt),
+        "arch": model.c2r_arch,
+        "clips": ev["clips"],
+        "skipped": ds.skipped,
+        "top1": ev["top1"],
+        "top5": ev["top5"],
+        "loss": ev["loss"],
+        "per_class": per_class,
+        "per_class_count": per_class_count,
+        "confusion_png": png,
+    }

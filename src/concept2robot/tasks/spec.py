@@ -1,0 +1,136 @@
+"""A task is data: a ``TaskSpec`` names its Something-Something id and template, its objects, how a
+reset samples them, how the episode starts, its success predicate and one motion script.
+
+The motion script gives key poses relative to the objects of a reset scene. Fitted to goal +
+forces through the trajectory model's inverse it is the oracle action (proof that the task is
+solvable in the policy's action space); executed by a non-robot hand it renders demonstrations.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..sim.record import EpisodeRecord
+from ..sim.world import ObjectSpec
+from ..trajectory import DOF, TrajectoryModel
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Uniform reset bounds for one object's position on the table (m) and yaw (rad).
+
+    ``relative_to`` makes x/y offsets from another object's sampled position.
+    """
+
+    x: tuple[float, float]
+    y: tuple[float, float]
+    yaw: tuple[float, float] = (0.0, 0.0)
+    relative_to: str | None = None
+    lift: float = 0.0  # height of the object's bottom above the table (held objects start in the air)
+
+
+@dataclass(frozen=True)
+class Start:
+    """How the episode starts: the hand above/beside an object, or already holding one.
+
+    ``offset`` is the grasp point relative to the anchor object's centre (m); ``opening`` the
+    gripper command (0 closed .. 1 open).
+    """
+
+    anchor: str
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.12)
+    opening: float = 0.0
+    hold: bool = False
+
+
+@dataclass
+class Scene:
+    """A reset scene: the sampled object poses (xyz + quaternion) and the start of the hand."""
+
+    task_id: int
+    seed: int
+    poses: dict[str, np.ndarray]
+    specs: dict[str, ObjectSpec]
+    hand_start: np.ndarray  # (3,) absolute grasp-point position at the start
+    opening: float
+    held: str | None
+
+    def pos(self, name: str) -> np.ndarray:
+        return self.poses[name][:3].copy()
+
+    def half(self, name: str) -> np.ndarray:
+        """Half extents (x, y, z) of the object's footprint and height."""
+        spec = self.specs[name]
+        hx, hy = spec.footprint_half()
+        return np.array([hx, hy, spec.half_height()])
+
+
+@dataclass(frozen=True)
+class KeyPose:
+    """Reach ``pos`` (absolute, m) with gripper command ``opening`` at fraction ``t`` of the episode."""
+
+    t: float
+    pos: tuple[float, float, float] | np.ndarray
+    opening: float
+
+
+SuccessFn = Callable[[EpisodeRecord, Scene], bool]
+ScriptFn = Callable[[Scene], list[KeyPose]]
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    id: int
+    template: str
+    family: str
+    objects: tuple[ObjectSpec, ...]
+    placements: dict[str, Placement]
+    start: Start
+    script: ScriptFn
+    success: SuccessFn
+    success_text: str
+    partner: int | None = None
+    random_note: str = ""  # why random success may be intrinsically higher, where it is
+    graspable: bool = True  # whether closing the fingers on an object grasps it
+
+    @property
+    def env_id(self) -> str:
+        return f"concept2robot/Task{self.id}-v0"
+
+    @property
+    def object_names(self) -> tuple[str, ...]:
+        return tuple(o.name for o in self.objects)
+
+
+def _min_jerk(s: np.ndarray) -> np.ndarray:
+    return 10 * s**3 - 15 * s**4 + 6 * s**5
+
+
+def script_path(keys: list[KeyPose], start_pos: np.ndarray, start_opening: float, steps: int) -> np.ndarray:
+    """Key poses -> a (T, 7) path relative to the start (min-jerk between keys, then hold)."""
+    times = [0.0] + [k.t for k in keys]
+    poses = [np.asarray(start_pos, float)] + [np.asarray(k.pos, float) for k in keys]
+    grips = [float(start_opening)] + [float(k.opening) for k in keys]
+    path = np.zeros((steps, DOF))
+    for i in range(steps):
+        t = (i + 1) / steps
+        seg = max(j for j in range(len(times)) if times[j] <= t + 1e-12)
+        if seg == len(times) - 1:
+            p, g = poses[-1], grips[-1]
+        else:
+            s = _min_jerk(np.array((t - times[seg]) / (times[seg + 1] - times[seg])))
+            p = poses[seg] + s * (poses[seg + 1] - poses[seg])
+            g = grips[seg] + s * (grips[seg + 1] - grips[seg])
+        path[i, :3] = p - start_pos
+        path[i, 6] = g - start_opening
+    return path
+
+
+def oracle_action(spec: TaskSpec, scene: Scene, model: TrajectoryModel) -> np.ndarray:
+    """The motion script fitted to goal + forces by inverting the trajectory model (then clipped)."""
+    path = script_path(spec.script(scene), scene.hand_start, scene.opening, model.steps)
+    goal, forces = model.forces_for_path(path)
+    low, high = model.action_low_high()
+    return np.clip(model.join(goal, forces), low, high)

@@ -29,13 +29,12 @@ import hashlib
 import importlib.resources
 import json
 import logging
-import math
 import multiprocessing
 import os
 import re
 import tempfile
 import warnings
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
@@ -324,6 +323,11 @@ def resize_short_side(frames: torch.Tensor, short_side: int) -> torch.Tensor:
         return frames
     scale = short_side / min(h, w)
     new = (max(short_side, int(round(h * scale))), max(short_side, int(round(w * scale))))
+    if frames.device.type == "cpu":
+        try:  # the uint8 kernel is ~20x faster than going through float on CPU
+            return F.interpolate(frames, size=new, mode="bilinear", antialias=True, align_corners=False)
+        except (RuntimeError, NotImplementedError):
+            pass
     out = F.interpolate(frames.float(), size=new, mode="bilinear", antialias=True, align_corners=False)
     return out.round_().clamp_(0, 255).to(torch.uint8)
 

@@ -62,11 +62,13 @@ class Executor:
         self.timing = Timing()
 
     def run(self, action: np.ndarray, task_id: int = -1, seed: int = -1, track: tuple[str, ...] | None = None,
-            graspable: bool = True, start_opening: float | None = None) -> EpisodeRecord:
+            graspable: bool = True, start_opening: float | None = None, probe=None) -> EpisodeRecord:
         """Execute ``action`` from the world's current state.
 
         ``start_opening`` is the gripper command at the start (0 closed .. 1 open); the gripper
         channel of the trajectory is relative to it (default: the measured finger opening).
+        ``probe(world) -> dict`` (optional) is read at every observation; its values are stacked
+        into ``record.extras[key]`` with shape (T + 1, ...).
         """
         t_start = time.perf_counter()
         timing = Timing()
@@ -95,6 +97,7 @@ class Executor:
         contact = np.zeros((T + 1, n_obj), bool)
         finger_contact = np.zeros((T + 1, n_obj), bool)
         held = np.zeros((T + 1, n_obj), bool)
+        probed: dict[str, list] = {}
         ee_positions = np.zeros((T + 1, 3))
         reached = np.zeros((T, 7))
 
@@ -106,6 +109,9 @@ class Executor:
                 contact[k, i] = bool(pb.getContactPoints(w.robot, body, physicsClientId=c))
                 finger_contact[k, i] = contact[k, i] and w.fingers_touch(name)
                 held[k, i] = w.grasped == name
+            if probe is not None:
+                for key, value in probe(w).items():
+                    probed.setdefault(key, []).append(np.asarray(value, dtype=np.float64))
 
         observe(0)
         ee_positions[0] = pos0
@@ -158,8 +164,13 @@ class Executor:
                 reached[executed:] = reached[executed - 1]
             else:
                 reached[:] = 0.0
+        extras = {}
+        for key, values in probed.items():
+            arr = np.stack(values)
+            extras[key] = np.concatenate([arr, np.repeat(arr[-1:], T + 1 - len(arr), axis=0)])
         timing.other = time.perf_counter() - t_start - timing.physics - timing.control - timing.render
         self.timing.add(timing)
+        timing_ms = {k: 1000 * v for k, v in vars(timing).items()}
         cam = w.config.camera
         return EpisodeRecord(
             task_id=task_id, seed=seed, action=a.astype(np.float32),
@@ -167,7 +178,7 @@ class Executor:
             frame_steps=np.array(frame_steps, dtype=np.int64), ee_start=start, ee_commanded=plan,
             ee_reached=reached, object_names=names, object_poses=object_poses, contact=contact,
             finger_contact=finger_contact, held=held, ee_positions=ee_positions, failed=failed,
-            failure_reason=reason, steps_executed=executed,
+            failure_reason=reason, steps_executed=executed, extras={"timing_ms": timing_ms},
         )
 
     def _blow_up(self, ee_pos: np.ndarray, bodies: list[int]) -> str:

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
-@dataclass
+@dataclass(eq=False)
 class EpisodeRecord:
     task_id: int
     seed: int
@@ -30,6 +30,25 @@ class EpisodeRecord:
     failure_reason: str = ""
     steps_executed: int = 0  # control steps run before the episode ended (T when not failed)
     extras: dict = field(default_factory=dict)  # task-specific state (joint angles of assets, ...)
+
+    def __eq__(self, other: object) -> bool:
+        """Equal content (wall-clock timings aside): same seed and action give an equal record."""
+        if not isinstance(other, EpisodeRecord):
+            return NotImplemented
+        for key, value in vars(self).items():
+            theirs = getattr(other, key)
+            if key == "extras":
+                mine = {k: v for k, v in value.items() if k != "timing_ms"}
+                if mine != {k: v for k, v in theirs.items() if k != "timing_ms"}:
+                    return False
+            elif isinstance(value, np.ndarray):
+                if not np.array_equal(value, theirs):
+                    return False
+            elif value != theirs:
+                return False
+        return True
+
+    __hash__ = None
 
     def index(self, name: str) -> int:
         try:

@@ -93,8 +93,12 @@ class ObjectSpec:
     urdf: str | None = None
     scale: float = 1.0
     fixed: bool = False
+    extents: tuple[float, float, float] | None = None  # URDF: full x, y, z of its bounding box (base frame at its centre)
+    joint_friction: float = 0.0  # URDF: force/torque of the velocity motor standing in for joint friction
 
     def half_height(self) -> float:
+        if self.extents is not None:
+            return self.extents[2] / 2
         if self.shape == "box":
             return self.size[2] / 2
         if self.shape == "cylinder":
@@ -105,6 +109,8 @@ class ObjectSpec:
 
     def footprint_half(self) -> tuple[float, float]:
         """Half extents in x and y of the object's unrotated footprint."""
+        if self.extents is not None:
+            return self.extents[0] / 2, self.extents[1] / 2
         if self.shape == "box":
             return self.size[0] / 2, self.size[1] / 2
         r = self.size[0] if self.shape in ("cylinder", "sphere") else 0.03 * self.scale
@@ -168,7 +174,6 @@ class World:
         self.object_specs: dict[str, ObjectSpec] = {}
         self.grasp_constraint: int | None = None
         self.grasped: str | None = None
-        self._snapshot: int | None = None
         self._backdrop_client: int | None = None
         self._backdrop: tuple[np.ndarray, np.ndarray] | None = None
         self._backdrop_table: int | None = None
@@ -203,15 +208,37 @@ class World:
 
     # --- objects --------------------------------------------------------------------------------
     def add_object(self, spec: ObjectSpec, position=(0.5, 0.0, 0.1), orientation=(0, 0, 0, 1)) -> int:
-        c = self.client
         if spec.name in self.objects:
             raise ValueError(f"object {spec.name!r} already in the scene")
+        body = self._create_body(spec, position, orientation)
+        self.objects[spec.name] = body
+        self.object_specs[spec.name] = spec
+        return body
+
+    def _create_body(self, spec: ObjectSpec, position, orientation) -> int:
+        c = self.client
         if spec.shape == "urdf":
             body = pb.loadURDF(spec.urdf, position, orientation, globalScaling=spec.scale,
                                useFixedBase=spec.fixed, physicsClientId=c)
             if spec.rgba is not None:
                 pb.changeVisualShape(body, -1, rgbaColor=spec.rgba, physicsClientId=c)
+            for j in range(pb.getNumJoints(body, physicsClientId=c)):  # URDF joints: friction, not motors
+                if pb.getJointInfo(body, j, physicsClientId=c)[2] in (pb.JOINT_REVOLUTE, pb.JOINT_PRISMATIC):
+                    pb.setJointMotorControl2(body, j, pb.VELOCITY_CONTROL, targetVelocity=0.0,
+                                             force=spec.joint_friction, physicsClientId=c)
         else:
+            col, vis = self._shapes(spec)
+            body = pb.createMultiBody(0.0 if spec.fixed else spec.mass, col, vis, position, orientation, physicsClientId=c)
+        pb.changeDynamics(body, -1, lateralFriction=spec.friction, rollingFriction=spec.rolling_friction,
+                          spinningFriction=spec.spinning_friction, physicsClientId=c)
+        return body
+
+    def _shapes(self, spec: ObjectSpec) -> tuple[int, int]:
+        """Collision and visual shape ids of a primitive, created once and reused by every reset."""
+        key = (spec.shape, tuple(spec.size), tuple(spec.rgba))
+        cache = self.__dict__.setdefault("_shape_cache", {})
+        if key not in cache:
+            c = self.client
             if spec.shape == "box":
                 kw = dict(halfExtents=[s / 2 for s in spec.size])
                 col = pb.createCollisionShape(pb.GEOM_BOX, physicsClientId=c, **kw)
@@ -225,13 +252,8 @@ class World:
                 vis = pb.createVisualShape(pb.GEOM_SPHERE, radius=spec.size[0], rgbaColor=spec.rgba, physicsClientId=c)
             else:
                 raise ValueError(f"unknown object shape {spec.shape!r}; use box, cylinder, sphere or urdf")
-            body = pb.createMultiBody(0.0 if spec.fixed else spec.mass, col, vis, position, orientation, physicsClientId=c)
-        pb.changeDynamics(body, -1, lateralFriction=spec.friction, rollingFriction=spec.rolling_friction,
-                          spinningFriction=spec.spinning_friction, physicsClientId=c)
-        self.objects[spec.name] = body
-        self.object_specs[spec.name] = spec
-        self._snapshot = None
-        return body
+            cache[key] = (col, vis)
+        return cache[key]
 
     def clear_objects(self) -> None:
         self.release()
@@ -239,25 +261,40 @@ class World:
             pb.removeBody(body, physicsClientId=self.client)
         self.objects.clear()
         self.object_specs.clear()
-        self._snapshot = None
 
     def set_object_pose(self, name: str, position, orientation=(0, 0, 0, 1)) -> None:
         body = self.objects[name]
         pb.resetBasePositionAndOrientation(body, position, orientation, physicsClientId=self.client)
         pb.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
 
+    def joint_positions(self, name: str) -> np.ndarray:
+        """Positions of an articulated object's joints (rad or m), in joint order."""
+        body = self.objects[name]
+        n = pb.getNumJoints(body, physicsClientId=self.client)
+        return np.array([s[0] for s in pb.getJointStates(body, list(range(n)), physicsClientId=self.client)]) if n else np.zeros(0)
+
+    def set_joint_positions(self, name: str, values) -> None:
+        body = self.objects[name]
+        for j, v in enumerate(values):
+            pb.resetJointState(body, j, float(v), 0.0, physicsClientId=self.client)
+
     def object_pose(self, name: str) -> np.ndarray:
         pos, orn = pb.getBasePositionAndOrientation(self.objects[name], physicsClientId=self.client)
         return np.array(pos + orn)
 
-    # --- snapshots: fast deterministic resets ---------------------------------------------------
+    # --- resets: fast and deterministic ------------------------------------------------------
     def restore_base(self) -> None:
-        """Return to the state right after the scene was built, contact caches included."""
+        """Make the next episode independent of every earlier one.
+
+        The task objects are removed and re-created from cached shapes (about 0.1 ms each): this
+        drops their contact manifolds and solver warm-starts, which PyBullet's saveState /
+        restoreState keep (measured: an episode after another one drifted by 7e-5 m).
+        """
         self.release()
-        if self._snapshot is None:
-            self._snapshot = pb.saveState(physicsClientId=self.client)
-        else:
-            pb.restoreState(self._snapshot, physicsClientId=self.client)
+        c = self.client
+        for name, body in list(self.objects.items()):
+            pb.removeBody(body, physicsClientId=c)
+            self.objects[name] = self._create_body(self.object_specs[name], (0.3, 0.6, 0.2), (0, 0, 0, 1))
 
     # --- robot ----------------------------------------------------------------------------------
     def set_arm(self, q, opening: float) -> None:

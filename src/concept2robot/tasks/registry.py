@@ -14,7 +14,7 @@ from importlib import resources
 
 from .spec import TaskSpec
 
-FAMILY_MODULES = ["tabletop"]
+FAMILY_MODULES = ["tabletop", "relations"]
 
 
 @lru_cache(maxsize=1)

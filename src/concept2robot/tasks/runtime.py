@@ -58,6 +58,12 @@ class TaskInstance:
         poses = self.sample_poses(rng)
         for name, pose in poses.items():
             w.set_object_pose(name, pose[:3], pose[3:])
+        joints = {}
+        for obj in self.spec.objects:  # drawn after every pose, so tasks without joints are unchanged
+            ranges = self.spec.placements[obj.name].joints
+            if ranges:
+                joints[obj.name] = np.array([rng.uniform(lo, hi) for lo, hi in ranges])
+                w.set_joint_positions(obj.name, joints[obj.name])
         st = self.spec.start
         anchor = poses[st.anchor][:3]
         hand = anchor + np.asarray(st.offset)
@@ -70,7 +76,7 @@ class TaskInstance:
         else:
             w.place_gripper(hand, opening=st.opening)
         self.executor.controller.reset()
-        self.scene = Scene(self.spec.id, int(seed), poses, dict(w.object_specs), hand, st.opening, held)
+        self.scene = Scene(self.spec.id, int(seed), poses, dict(w.object_specs), hand, st.opening, held, joints)
         return self.scene
 
     def render(self) -> np.ndarray:
@@ -82,7 +88,8 @@ class TaskInstance:
     def run(self, action: np.ndarray) -> EpisodeRecord:
         scene = self._scene()
         record = self.executor.run(action, task_id=self.spec.id, seed=scene.seed, track=self.spec.object_names,
-                                   graspable=self.spec.graspable, start_opening=scene.opening)
+                                   graspable=self.spec.graspable, start_opening=scene.opening,
+                                   probe=self.spec.probe)
         record.extras["success"] = self.success(record, scene)
         return record
 

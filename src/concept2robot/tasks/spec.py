@@ -29,6 +29,7 @@ class Placement:
     yaw: tuple[float, float] = (0.0, 0.0)
     relative_to: str | None = None
     lift: float = 0.0  # height of the object's bottom above the table (held objects start in the air)
+    joints: tuple[tuple[float, float], ...] = ()  # articulated objects: uniform range per joint at reset
 
 
 @dataclass(frozen=True)
@@ -56,6 +57,7 @@ class Scene:
     hand_start: np.ndarray  # (3,) absolute grasp-point position at the start
     opening: float
     held: str | None
+    joints: dict[str, np.ndarray] = field(default_factory=dict)  # sampled joint positions of articulated objects
 
     def pos(self, name: str) -> np.ndarray:
         return self.poses[name][:3].copy()
@@ -69,15 +71,25 @@ class Scene:
 
 @dataclass(frozen=True)
 class KeyPose:
-    """Reach ``pos`` (absolute, m) with gripper command ``opening`` at fraction ``t`` of the episode."""
+    """Reach ``pos`` (absolute, m) with gripper command ``opening`` at fraction ``t`` of the episode.
+
+    ``rot`` is the hand's orientation as an axis-angle vector (rad) relative to the start (world
+    frame); None keeps the start orientation. The trajectory model bounds the final orientation
+    to +-0.1 rad per axis, so a large rotation is only reachable early and must come back.
+    """
 
     t: float
     pos: tuple[float, float, float] | np.ndarray
     opening: float
+    rot: tuple[float, float, float] | np.ndarray | None = None
 
 
 SuccessFn = Callable[[EpisodeRecord, Scene], bool]
 ScriptFn = Callable[[Scene], list[KeyPose]]
+# Called with the World after every control step (and once before the first): returns named
+# numbers or arrays (joint angles of an asset, object-object contacts) that the runtime stacks
+# into ``EpisodeRecord.extras[name]`` with shape (T + 1, ...).
+ProbeFn = Callable[[object], dict]
 
 
 @dataclass(frozen=True)
@@ -94,6 +106,7 @@ class TaskSpec:
     partner: int | None = None
     random_note: str = ""  # why random success may be intrinsically higher, where it is
     graspable: bool = True  # whether closing the fingers on an object grasps it
+    probe: ProbeFn | None = None  # extra per-step state recorded into EpisodeRecord.extras
 
     @property
     def env_id(self) -> str:
@@ -113,17 +126,20 @@ def script_path(keys: list[KeyPose], start_pos: np.ndarray, start_opening: float
     times = [0.0] + [k.t for k in keys]
     poses = [np.asarray(start_pos, float)] + [np.asarray(k.pos, float) for k in keys]
     grips = [float(start_opening)] + [float(k.opening) for k in keys]
+    rots = [np.zeros(3)] + [np.zeros(3) if k.rot is None else np.asarray(k.rot, float) for k in keys]
     path = np.zeros((steps, DOF))
     for i in range(steps):
         t = (i + 1) / steps
         seg = max(j for j in range(len(times)) if times[j] <= t + 1e-12)
         if seg == len(times) - 1:
-            p, g = poses[-1], grips[-1]
+            p, g, r = poses[-1], grips[-1], rots[-1]
         else:
             s = _min_jerk(np.array((t - times[seg]) / (times[seg + 1] - times[seg])))
             p = poses[seg] + s * (poses[seg + 1] - poses[seg])
             g = grips[seg] + s * (grips[seg + 1] - grips[seg])
+            r = rots[seg] + s * (rots[seg + 1] - rots[seg])
         path[i, :3] = p - start_pos
+        path[i, 3:6] = r
         path[i, 6] = g - start_opening
     return path
 

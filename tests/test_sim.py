@@ -1,0 +1,86 @@
+import numpy as np
+import pytest
+
+from concept2robot.commands.bench import tracking_error
+from concept2robot.envs.pool import EpisodePool, Job
+from concept2robot.sim.executor import Executor
+from concept2robot.sim.world import ObjectSpec, World
+from concept2robot.trajectory import TrajectoryModel
+
+
+@pytest.fixture(scope="module")
+def world():
+    w = World()
+    w.add_object(ObjectSpec("cube"), (0.55, 0.05, 0.025))
+    yield w
+    w.close()
+
+
+def test_render_shape_and_backdrop_matches_direct_render(world):
+    world.restore_base()
+    world.place_gripper([0.5, 0.0, 0.2])
+    img = world.render()
+    assert img.shape == (120, 160, 3) and img.dtype == np.uint8
+    direct = world.render_direct()
+    assert (np.abs(img.astype(int) - direct.astype(int)).sum(-1) > 0).mean() < 0.005
+    assert img.std() > 10  # not a blank frame
+
+
+def test_episode_record_and_determinism(world):
+    ex = Executor(world, TrajectoryModel(), render_every=1)
+    rng = np.random.default_rng(1)
+    low, high = ex.model.action_low_high()
+    action = rng.uniform(low, high) * 0.1
+    recs = []
+    for _ in range(2):
+        world.restore_base()
+        world.set_object_pose("cube", (0.55, 0.05, 0.025))
+        world.place_gripper([0.5, 0.0, 0.2])
+        ex.controller.reset()
+        recs.append(ex.run(action))
+    a, b = recs
+    assert a.frames.shape == (50, 120, 160, 3)
+    assert a.ee_reached.shape == (49, 7) and a.object_poses.shape == (50, 1, 7)
+    np.testing.assert_array_equal(a.object_poses, b.object_poses)
+    np.testing.assert_array_equal(a.ee_reached, b.ee_reached)
+    # the reached path follows the commanded one closely for a gentle action
+    err = np.linalg.norm(a.ee_reached[:, :3] - np.clip(a.ee_commanded[:, :3], -1, 1), axis=1)
+    assert not a.failed and err.mean() < 0.02
+
+
+def test_blow_up_ends_episode_as_failure(world):
+    ex = Executor(world, TrajectoryModel(), render_every=0)
+    world.restore_base()
+    world.place_gripper([0.5, 0.0, 0.2])
+    # teleport the cube inside the hand: the solver explodes it apart
+    world.set_object_pose("cube", world.ee_state()[0])
+    low, high = ex.model.action_low_high()
+    rec = ex.run(high)  # extreme action
+    assert rec.frames.dtype == np.uint8
+    assert np.all(np.isfinite(rec.object_poses)) and np.all(np.isfinite(rec.ee_reached))
+    if rec.failed:
+        assert rec.failure_reason and rec.steps_executed < 49
+
+
+def test_invalid_actions_raise(world):
+    ex = Executor(world, TrajectoryModel(), render_every=0)
+    with pytest.raises(ValueError, match="shape"):
+        ex.run(np.zeros(3))
+    with pytest.raises(ValueError, match="NaN"):
+        ex.run(np.full(350, np.inf))
+
+
+def test_osc_tracks_circle_within_3mm():
+    res = tracking_error("osc", seconds=1.5)
+    assert res["mean_mm"] < 3.0
+
+
+def test_pool_is_deterministic_across_workers():
+    jobs = [Job(93, s, "random", keep_frames=False) for s in (3, 4, 5)]
+    with EpisodePool(workers=1, render_every=0) as pool:
+        inline = pool.run(jobs)
+    with EpisodePool(workers=2, render_every=0) as pool:
+        parallel = pool.run(list(reversed(jobs)))[::-1]
+    for a, b in zip(inline, parallel):
+        np.testing.assert_allclose(a.record.object_poses, b.record.object_poses, atol=1e-9)
+        assert a.success == b.success

@@ -1,0 +1,72 @@
+"""Every registered task of the first 20: deterministic resets, oracle succeeds, random fails."""
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from concept2robot.envs import TaskEnv
+from concept2robot.envs.pool import random_action
+from concept2robot.sim.world import World
+from concept2robot.tasks.families.tabletop import TASKS as FIRST_20
+from concept2robot.tasks.registry import get_task
+from concept2robot.tasks.runtime import TaskInstance
+
+SEEDS = (0, 1)
+
+
+@pytest.fixture(scope="module")
+def world():
+    w = World()
+    yield w
+    w.close()
+
+
+@pytest.mark.parametrize("spec", FIRST_20, ids=lambda s: str(s.id))
+def test_task_oracle_random_and_determinism(world, spec):
+    inst = TaskInstance(spec, world, render_every=0)
+    a = inst.reset(7)
+    img_a = world.render()
+    inst.reset(8)
+    b = inst.reset(7)
+    for name in spec.object_names:
+        np.testing.assert_array_equal(a.poses[name], b.poses[name])
+    np.testing.assert_array_equal(img_a, world.render())
+    for seed in SEEDS:
+        scene = inst.reset(seed)
+        assert inst.run(inst.oracle(scene)).extras["success"], f"oracle of {spec.id} failed on seed {seed}"
+        inst.reset(seed)
+        rec = inst.run(random_action(spec.id, seed, inst.model))
+        assert not rec.extras["success"], f"random action solved {spec.id} on seed {seed}"
+        if spec.partner is not None:
+            partner = TaskInstance(get_task(spec.partner), world, render_every=0)
+            pscene = partner.reset(seed)
+            prec = partner.run(partner.oracle(pscene))
+            assert not spec.success(prec, pscene), f"partner {spec.partner}'s oracle solved {spec.id}"
+
+
+def test_registry_errors():
+    with pytest.raises(KeyError, match="close matches"):
+        get_task("Pushing something from left to rihgt")
+    with pytest.raises(KeyError, match="unknown task id 9999"):
+        get_task(9999)
+    assert get_task("Pushing something from left to right").id == 93
+    assert get_task("Task93").id == 93
+
+
+def test_gym_env_check_and_step():
+    env = gym.make("concept2robot/Task93-v0", render_every=3).unwrapped
+    check_env(env, skip_render_check=True)
+    obs, info = env.reset(seed=3)
+    assert obs["image"].shape == (120, 160, 3) and obs["instruction"] == "Pushing something from left to right"
+    _, reward, terminated, truncated, info = env.step(env.oracle_action())
+    assert terminated and not truncated and reward == 1.0 and info["success"]
+    assert info["record"].frames.shape[0] == 18
+    env.close()
+
+
+def test_env_custom_reward_callable():
+    env = TaskEnv(94, reward=lambda rec: 0.25, render_every=0)
+    env.reset(seed=0)
+    _, reward, *_ = env.step(env.action_space.sample())
+    assert reward == 0.25
+    env.close()

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-torch.set_num_threads(min(2, os.cpu_count() or 1))
+torch.set_num_threads(int(os.environ.get("C2R_TEST_THREADS", "2")))
 
 from concept2robot.models.language import (  # noqa: E402
     InstructionEmbedding,

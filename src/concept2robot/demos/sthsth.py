@@ -333,15 +333,23 @@ def resize_short_side(frames: torch.Tensor, short_side: int) -> torch.Tensor:
 
 
 def crop_clip(frames: torch.Tensor, size: int, random: bool = False, generator: torch.Generator | None = None) -> torch.Tensor:
-    """Square crop of the last two dims: random position when training, centre otherwise."""
+    """Square crop of the last two dims: random position when training, centre otherwise.
+
+    Random crops move at most half the short side's slack (short side - size) from the centre on
+    both axes, so on a wide frame they stay near the centre crop that evaluation and the reward
+    use (the robot camera is fixed; a crop at the far left of a 4:3 frame would show a different
+    scene and, on a small data set, stop the classifier from learning at all).
+    """
     h, w = frames.shape[-2:]
     if h < size or w < size:
         raise ValueError(f"frames {h}x{w} smaller than crop {size}")
+    top, left = (h - size) // 2, (w - size) // 2
     if random:
-        top = int(torch.randint(0, h - size + 1, (1,), generator=generator))
-        left = int(torch.randint(0, w - size + 1, (1,), generator=generator))
-    else:
-        top, left = (h - size) // 2, (w - size) // 2
+        slack = (min(h, w) - size) // 2
+        if slack > 0:
+            dy, dx = (torch.randint(-slack, slack + 1, (2,), generator=generator)).tolist()
+            top = min(max(0, top + dy), h - size)
+            left = min(max(0, left + dx), w - size)
     return frames[..., top : top + size, left : left + size]
 
 

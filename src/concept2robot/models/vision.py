@@ -26,7 +26,7 @@ def to_float_image(images: torch.Tensor) -> torch.Tensor:
     if images.dtype == torch.uint8:
         if images.shape[-1] != 3:
             raise ValueError(f"uint8 images must be channel-last (B, H, W, 3); got {tuple(images.shape)}")
-        return images.permute(0, 3, 1, 2).float().div_(255.0)
+        return images.permute(0, 3, 1, 2).contiguous().float().div_(255.0)  # NCHW: faster convs on CPU
     if not images.is_floating_point():
         raise TypeError(f"images must be uint8 or floating point, got {images.dtype}")
     if images.shape[1] != 3:

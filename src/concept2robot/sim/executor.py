@@ -51,15 +51,63 @@ class Timing:
         self.other += other.other
 
 
-class Executor:
-    """Runs actions in one world; owns the controller so its state is reused across episodes."""
+class RobotActor:
+    """The Panda as the executor's embodiment: pose of the grasp point, controller, gripper, grasp.
 
-    def __init__(self, world: World, model: TrajectoryModel | None = None, render_every: int = 1):
+    The demonstrations' non-robot hand (``concept2robot.demos.hand.HandActor``) offers the same
+    methods, so one executor records both embodiments identically.
+    """
+
+    def __init__(self, world: World):
+        self.world = world
+        self.controller = make_controller(world, world.config.controller)
+
+    def reset(self) -> None:
+        self.controller.reset()
+
+    def pose(self) -> tuple[np.ndarray, np.ndarray]:
+        pos, quat, _, _ = self.world.ee_state()
+        return pos, quat
+
+    def drive(self, pos: np.ndarray, rot: np.ndarray, vel: np.ndarray) -> None:
+        self.controller.apply(pos, rot, vel)
+
+    def set_opening(self, opening: float) -> None:
+        self.world.command_gripper(opening)
+
+    def update_grasp(self, opening: float) -> None:
+        self.world.update_grasp(opening)
+
+    @property
+    def holding(self) -> str | None:
+        return self.world.grasped
+
+    def touches(self, body: int) -> bool:
+        return bool(pb.getContactPoints(self.world.robot, body, physicsClientId=self.world.client))
+
+    def pads_touch(self, name: str) -> bool:
+        return self.world.fingers_touch(name)
+
+    def health(self) -> str:
+        states = pb.getJointStates(self.world.robot, list(range(7)), physicsClientId=self.world.client)
+        if any(not np.isfinite(s[1]) or abs(s[1]) > MAX_JOINT_SPEED for s in states):
+            return "physics blow-up: joint velocity exceeded"
+        return ""
+
+
+class Executor:
+    """Runs actions in one world; owns the actor (robot by default) so its state is reused."""
+
+    def __init__(self, world: World, model: TrajectoryModel | None = None, render_every: int = 1, actor=None):
         self.world = world
         self.model = model or TrajectoryModel()
         self.render_every = render_every
-        self.controller = make_controller(world, world.config.controller)
+        self.actor = actor or RobotActor(world)
         self.timing = Timing()
+
+    @property
+    def controller(self):
+        return self.actor.controller
 
     def run(self, action: np.ndarray, task_id: int = -1, seed: int = -1, track: tuple[str, ...] | None = None,
             graspable: bool = True, start_opening: float | None = None, probe=None) -> EpisodeRecord:
@@ -83,9 +131,11 @@ class Executor:
         bodies = [w.objects[n] for n in names]
         n_obj = len(names)
 
-        pos0, quat0, _, _ = w.ee_state()
+        actor = self.actor
+        pos0, quat0 = actor.pose()
         rot0 = quat_to_matrix(quat0)
-        grip0 = w.gripper_opening() if start_opening is None else float(start_opening)
+        grip0 = float(start_opening) if start_opening is not None else (
+            w.gripper_opening() if isinstance(actor, RobotActor) else 1.0)
         start = np.concatenate([pos0, np.zeros(3), [grip0]])
         targets_pos = np.clip(pos0 + plan[:, :3], WORKSPACE[:, 0], WORKSPACE[:, 1])
         targets_grip = np.clip(grip0 + plan[:, 6], 0.0, 1.0)
@@ -106,9 +156,9 @@ class Executor:
                 p_, o_ = pb.getBasePositionAndOrientation(body, physicsClientId=c)
                 object_poses[k, i, :3] = p_
                 object_poses[k, i, 3:] = o_
-                contact[k, i] = bool(pb.getContactPoints(w.robot, body, physicsClientId=c))
-                finger_contact[k, i] = contact[k, i] and w.fingers_touch(name)
-                held[k, i] = w.grasped == name
+                held[k, i] = actor.holding == name
+                contact[k, i] = held[k, i] or actor.touches(body)
+                finger_contact[k, i] = held[k, i] or (contact[k, i] and actor.pads_touch(name))
             if probe is not None:
                 for key, value in probe(w).items():
                     probed.setdefault(key, []).append(np.asarray(value, dtype=np.float64))
@@ -126,13 +176,13 @@ class Executor:
         dt_ctrl = sub / 240.0
         prev_pos = pos0
         for t in range(T):
-            w.command_gripper(targets_grip[t])
+            actor.set_opening(targets_grip[t])
             vel_ff = (targets_pos[t] - prev_pos) / dt_ctrl
             for s in range(sub):
                 alpha = (s + 1) / sub
                 tp = prev_pos + alpha * (targets_pos[t] - prev_pos)
                 t0 = time.perf_counter()
-                self.controller.apply(tp, targets_rot[t], vel_ff)
+                actor.drive(tp, targets_rot[t], vel_ff)
                 t1 = time.perf_counter()
                 w.step()
                 t2 = time.perf_counter()
@@ -140,8 +190,8 @@ class Executor:
                 timing.physics += t2 - t1
             prev_pos = targets_pos[t]
             if graspable:
-                w.update_grasp(targets_grip[t])
-            pos, quat, _, _ = w.ee_state()
+                actor.update_grasp(targets_grip[t])
+            pos, quat = actor.pose()
             reason = self._blow_up(pos, bodies)
             if reason:
                 failed = True
@@ -178,7 +228,7 @@ class Executor:
             frame_steps=np.array(frame_steps, dtype=np.int64), ee_start=start, ee_commanded=plan,
             ee_reached=reached, object_names=names, object_poses=object_poses, contact=contact,
             finger_contact=finger_contact, held=held, ee_positions=ee_positions, failed=failed,
-            failure_reason=reason, steps_executed=executed, extras={"timing_ms": timing_ms},
+            failure_reason=reason, steps_executed=executed, extras={**extras, "timing_ms": timing_ms},
         )
 
     def _blow_up(self, ee_pos: np.ndarray, bodies: list[int]) -> str:
@@ -188,9 +238,9 @@ class Executor:
             return "physics blow-up: non-finite hand position"
         if np.any(ee_pos < SAFETY[:, 0]) or np.any(ee_pos > SAFETY[:, 1]):
             return f"robot left the workspace at {np.round(ee_pos, 3).tolist()}"
-        states = pb.getJointStates(w.robot, list(range(7)), physicsClientId=c)
-        if any(not np.isfinite(s[1]) or abs(s[1]) > MAX_JOINT_SPEED for s in states):
-            return "physics blow-up: joint velocity exceeded"
+        health = self.actor.health()
+        if health:
+            return health
         for body in bodies:
             lin, ang = pb.getBaseVelocity(body, physicsClientId=c)
             if not np.all(np.isfinite(lin)) or np.linalg.norm(lin) > MAX_OBJECT_SPEED:

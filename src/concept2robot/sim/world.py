@@ -174,6 +174,7 @@ class World:
         self.object_specs: dict[str, ObjectSpec] = {}
         self.grasp_constraint: int | None = None
         self.grasped: str | None = None
+        self.light_direction: tuple[float, float, float] | None = None  # None: PyBullet's default light
         self._backdrop_client: int | None = None
         self._backdrop: tuple[np.ndarray, np.ndarray] | None = None
         self._backdrop_table: int | None = None
@@ -407,11 +408,22 @@ class World:
                                  physicsClientId=self._backdrop_client)
         self._backdrop = None
 
+    def set_camera(self, eye, target, light_direction=None) -> None:
+        """Move the camera (demonstrations jitter it) and optionally the light; redraws the backdrop."""
+        self._view = pb.computeViewMatrix(list(eye), list(target), [0, 0, 1], physicsClientId=self.client)
+        self.light_direction = None if light_direction is None else tuple(float(v) for v in light_direction)
+        self._backdrop = None
+
+    def hide_robot(self) -> None:
+        """Move the Panda far below the table: demonstrations are performed by a non-robot hand."""
+        pb.resetBasePositionAndOrientation(self.robot, [0, 0, -5], [0, 0, 0, 1], physicsClientId=self.client)
+
     def _camera_image(self, client: int) -> tuple[np.ndarray, np.ndarray]:
         cam = self.config.camera
+        light = {} if self.light_direction is None else {"lightDirection": list(self.light_direction)}
         _, _, rgba, depth, _ = pb.getCameraImage(
             cam.width, cam.height, self._view, self._proj, renderer=pb.ER_TINY_RENDERER,
-            flags=pb.ER_NO_SEGMENTATION_MASK, shadow=0, physicsClientId=client,
+            flags=pb.ER_NO_SEGMENTATION_MASK, shadow=0, physicsClientId=client, **light,
         )
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(cam.height, cam.width, 4)[:, :, :3]
         return rgb, np.asarray(depth, dtype=np.float32).reshape(cam.height, cam.width)

@@ -75,7 +75,7 @@ class TaskInstance:
             w.attach(held)
         else:
             w.place_gripper(hand, opening=st.opening)
-        self.executor.controller.reset()
+        self.executor.actor.reset()
         self.scene = Scene(self.spec.id, int(seed), poses, dict(w.object_specs), hand, st.opening, held, joints)
         return self.scene
 

@@ -106,6 +106,10 @@ class TaskSpec:
     partner: int | None = None
     random_note: str = ""  # why random success may be intrinsically higher, where it is
     graspable: bool = True  # whether closing the fingers on an object grasps it
+    placeholders: tuple[str, ...] = ()  # objects filling the template's "something"s, in order
+
+    def placeholder_objects(self) -> tuple[str, ...]:
+        return self.placeholders or self.object_names[: self.template.count("something")]
     probe: ProbeFn | None = None  # extra per-step state recorded into EpisodeRecord.extras
 
     @property

@@ -29,6 +29,7 @@ HOLD = Start("block", (0, 0, 0), 0.0, hold=True)
 DROP_MIN = 0.05  # a drop releases the block's bottom more than this above where it lands
 PUT_MAX = 0.025  # a put releases it within this
 NEXT_MAX = 0.05  # "next to": at most this gap between the two boxes, side by side
+NEAR_MAX = 0.1  # behind / in front of: at most this far beyond the reference's face
 
 
 def _side_of(s: Scene, ref: str, where: str, gap: float) -> np.ndarray:
@@ -49,9 +50,9 @@ def _side_of(s: Scene, ref: str, where: str, gap: float) -> np.ndarray:
 def _where_ok(a, ha, b, hb, where: str) -> bool:
     g = gaps(a, ha, b, hb)
     if where == "behind":
-        return bool((b[0] - hb[0]) - (a[0] + ha[0]) > 0 and g[1] < 0)
+        return bool(0 < (b[0] - hb[0]) - (a[0] + ha[0]) < NEAR_MAX and g[1] < 0)
     if where == "front":
-        return bool((a[0] - ha[0]) - (b[0] + hb[0]) > 0 and g[1] < 0)
+        return bool(0 < (a[0] - ha[0]) - (b[0] + hb[0]) < NEAR_MAX and g[1] < 0)
     if where == "next":
         return bool(g[0] < 0 and -0.005 < g[1] < NEXT_MAX)
     if where == "over":
@@ -59,7 +60,8 @@ def _where_ok(a, ha, b, hb, where: str) -> bool:
     raise ValueError(where)
 
 
-WORDS = {"behind": "entirely beyond the far face (from the camera) of", "front": "entirely beyond the near face of",
+WORDS = {"behind": f"entirely beyond (by less than {NEAR_MAX * 100:.0f} cm) the far face (from the camera) of",
+         "front": f"entirely beyond (by less than {NEAR_MAX * 100:.0f} cm) the near face of",
          "next": f"beside (left or right, less than {NEXT_MAX * 100:.0f} cm from)", "over": "above the top of"}
 
 
@@ -78,9 +80,8 @@ def place(task_id: int, template: str, where: str, mode: str, partner: int | Non
         spot = _side_of(s, ref, where, 0.04 if where != "next" else 0.02)
         z = rest_z(s, "block") + (0.09 if mode == "drop" else 0.004)
         above = [spot[0], spot[1], max(a[2], z)]
-        keys = [KeyPose(0.35, above, 0.0), KeyPose(0.5, [spot[0], spot[1], z], 0.0),
-                KeyPose(0.6, [spot[0], spot[1], z], 1.0), KeyPose(0.78, [spot[0], spot[1], z + 0.08], 1.0)]
-        return keys
+        return [KeyPose(0.3, above, 0.0), KeyPose(0.42, [spot[0], spot[1], z], 0.0),
+                KeyPose(0.72, [spot[0], spot[1], z], 1.0), KeyPose(0.88, [spot[0], spot[1], z + 0.08], 1.0)]
 
     def success(r, s: Scene) -> bool:
         a, b = r.positions("block")[-1], r.positions(ref)[-1]
@@ -124,8 +125,8 @@ def onto(task_id: int, template: str, support: ObjectSpec, layout: dict, mode: s
             spot = np.array([b[0], b[1] + off, z])
         else:
             spot = np.array([b[0], b[1], z])
-        return [KeyPose(0.35, [spot[0], spot[1], max(a[2], z)], 0.0), KeyPose(0.5, spot, 0.0),
-                KeyPose(0.6, spot, 1.0), KeyPose(0.78, spot + [0, 0, 0.08], 1.0)]
+        return [KeyPose(0.3, [spot[0], spot[1], max(a[2], z)], 0.0), KeyPose(0.42, spot, 0.0),
+                KeyPose(0.72, spot, 1.0), KeyPose(0.88, spot + [0, 0, 0.08], 1.0)]
 
     def success(r, s: Scene) -> bool:
         k = release_step(r, "block")
@@ -187,8 +188,8 @@ def pull_from_behind(task_id: int, template: str) -> TaskSpec:
 
 
 # --- removing an occluder to reveal what is behind it (121) ----------------------------------
-SCREEN = ObjectSpec("screen", "box", (0.03, 0.075, 0.13), (0.55, 0.35, 0.7, 1.0), mass=0.25, friction=0.8)
-TOKEN = ObjectSpec("token", "box", (0.035, 0.035, 0.035), (0.95, 0.85, 0.15, 1.0), mass=0.1, friction=0.8)
+SCREEN = ObjectSpec("screen", "box", (0.03, 0.06, 0.13), (0.55, 0.35, 0.7, 1.0), mass=0.25, friction=0.8)
+TOKEN = ObjectSpec("token", "box", (0.03, 0.03, 0.03), (0.95, 0.85, 0.15, 1.0), mass=0.1, friction=0.8)
 REVEAL_LAYOUT = {
     "token": Placement(x=(0.46, 0.52), y=(-0.08, 0.06)),
     "screen": Placement(x=(0.065, 0.075), y=(-0.004, 0.004), relative_to="token"),
@@ -209,17 +210,20 @@ def reveal(task_id: int, template: str) -> TaskSpec:
         a, t = s.pos("screen"), s.pos("token")
         side = 1.0 if t[1] < 0 else -1.0
         out = a + [0.03, side * 0.15, 0.03]
-        return [KeyPose(0.25, a + [0, 0, 0.03], 0.0), KeyPose(0.55, out, 0.0), KeyPose(0.7, out - [0, 0, 0.028], 0.0)]
+        down = out - [0, 0, 0.026]
+        return [KeyPose(0.15, a + [0, 0, 0.03], 0.0), KeyPose(0.38, out, 0.0), KeyPose(0.45, down, 0.0),
+                KeyPose(0.75, down, 1.0), KeyPose(0.9, down + [0, 0, 0.08], 1.0)]
 
     def success(r, s: Scene) -> bool:
         return bool(hidden(r, s, 0) and not hidden(r, s, -1) and np.linalg.norm(P.displacement(r, "screen")[:2]) > 0.1
+                    and not P.held_at_end(r, "screen") and on_table(r, s, "screen")
                     and np.linalg.norm(P.displacement(r, "token")) < 0.02)
 
     return TaskSpec(
         task_id, template, "relations", (TOKEN, SCREEN), REVEAL_LAYOUT, Start("screen", (0, 0, 0.02), 0.0, hold=True),
         script, success,
-        "the held screen, which hides the yellow cube from the camera at the start, is moved more than 10 cm so the "
-        "camera's line of sight to the cube's centre or top is clear; the cube stays put (< 2 cm)",
+        "the held screen, which hides the yellow cube from the camera at the start, is moved more than 10 cm and set "
+        "down upright so the camera's line of sight to the cube's centre or top is clear; the cube stays put (< 2 cm)",
     )
 
 

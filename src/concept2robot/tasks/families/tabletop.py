@@ -113,7 +113,7 @@ def move_relative(task_id: int, template: str, sign: int, partner: int) -> TaskS
         task_id, template, "move-relative", (REFERENCE, BLOCK), REL_LAYOUT, Start("block", (0, 0, 0), 0.0, hold=True),
         script, success,
         f"the held block's horizontal distance to the blue box {word} by more than 10 cm, at about the same height (< 5 cm), the box left in place",
-        partner=partner,
+        partner=partner, placeholders=("block", "reference"),
     )
 
 
@@ -150,7 +150,7 @@ def put_relative(task_id: int, template: str, sign: int, partner: int) -> TaskSp
         task_id, template, "put-relative", (REFERENCE, BLOCK), PUT_LAYOUT, Start("block", (0, 0, 0), 0.0, hold=True),
         script, success,
         f"the block was released and rests on the table entirely {where} of the blue box, overlapping it sideways",
-        partner=partner,
+        partner=partner, placeholders=("block", "reference"),
     )
 
 

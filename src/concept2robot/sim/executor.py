@@ -118,15 +118,22 @@ class Executor:
         ``probe(world) -> dict`` (optional) is read at every observation; its values are stacked
         into ``record.extras[key]`` with shape (T + 1, ...).
         """
+        a = self.model.validate_action(action)
+        goal, forces = self.model.split(a)
+        return self.run_path(self.model.rollout(goal, forces), a, task_id, seed, track, graspable,
+                             start_opening, probe)
+
+    def run_path(self, plan: np.ndarray, action: np.ndarray | None = None, task_id: int = -1, seed: int = -1,
+                 track: tuple[str, ...] | None = None, graspable: bool = True,
+                 start_opening: float | None = None, probe=None) -> EpisodeRecord:
+        """Execute an explicit (T, 7) path relative to the start pose (the demonstrator's motion,
+        which is not bound to the policy's action space); ``run`` feeds it the trajectory model's."""
         t_start = time.perf_counter()
         timing = Timing()
         w = self.world
         c = w.client
-        model = self.model
-        a = model.validate_action(action)
-        goal, forces = model.split(a)
-        plan = model.rollout(goal, forces)
-        T = model.steps
+        T = plan.shape[0]
+        a = np.zeros(self.model.action_dim) if action is None else action
         names = tuple(track if track is not None else w.objects.keys())
         bodies = [w.objects[n] for n in names]
         n_obj = len(names)

@@ -15,8 +15,8 @@ class TaskInstance:
     """Builds a task's objects into a world once; ``reset(seed)`` then only sets poses.
 
     Several instances may share one world (one physics client per worker): ``activate`` swaps
-    the objects in when the task changes, and a saved snapshot makes each reset independent of
-    whatever ran before.
+    the objects in when the task changes, and ``World.restore_base`` makes each reset
+    independent of whatever ran before.
     """
 
     def __init__(self, spec: TaskSpec, world: World | None = None, model: TrajectoryModel | None = None,
@@ -29,13 +29,12 @@ class TaskInstance:
 
     def activate(self) -> None:
         w = self.world
-        if getattr(w, "active_task", None) == self.spec.id and set(w.objects) == set(self.spec.object_names):
+        if w.object_specs == {o.name: o for o in self.spec.objects}:
             return
         w.clear_objects()
         for i, obj in enumerate(self.spec.objects):
             w.add_object(obj, position=(0.3 + 0.1 * i, 0.6, obj.half_height() + 0.001))
         w.active_task = self.spec.id
-        w.restore_base()  # takes the snapshot of the freshly built scene
 
     def sample_poses(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
         poses: dict[str, np.ndarray] = {}
@@ -50,7 +49,11 @@ class TaskInstance:
             poses[obj.name] = np.array([x, y, z, *yaw_quat(yaw)])
         return poses
 
-    def reset(self, seed: int) -> Scene:
+    def reset_objects(self, seed: int) -> tuple[dict[str, np.ndarray], np.ndarray, str | None, dict]:
+        """Place the objects for ``seed``: their poses, the hand's start, the held object, joint states.
+
+        Shared by the robot's reset and the demonstrator's, so both see the same scenes.
+        """
         self.activate()
         w = self.world
         rng = np.random.default_rng([self.spec.id, int(seed)])
@@ -65,9 +68,13 @@ class TaskInstance:
                 joints[obj.name] = np.array([rng.uniform(lo, hi) for lo, hi in ranges])
                 w.set_joint_positions(obj.name, joints[obj.name])
         st = self.spec.start
-        anchor = poses[st.anchor][:3]
-        hand = anchor + np.asarray(st.offset)
-        held = st.anchor if st.hold else None
+        hand = poses[st.anchor][:3] + np.asarray(st.offset)
+        return poses, hand, (st.anchor if st.hold else None), joints
+
+    def reset(self, seed: int) -> Scene:
+        w = self.world
+        st = self.spec.start
+        poses, hand, held, joints = self.reset_objects(seed)
         if held:
             width = 2 * w.object_specs[held].footprint_half()[1]
             w.place_gripper(hand, opening=min(1.0, width / (2 * FINGER_MAX)))

@@ -1,0 +1,44 @@
+"""`c2r demos generate`: demonstration videos by the non-robot hand, in the Sth-Sth v2 layout."""
+from __future__ import annotations
+
+import json
+
+
+def register(sub) -> None:
+    p = sub.add_parser("demos", help="demonstration videos (Something-Something v2 layout)")
+    dsub = p.add_subparsers(dest="demos_command", metavar="SUBCOMMAND")
+    g = dsub.add_parser("generate", help="render randomised demonstrations, keep the successful ones")
+    g.add_argument("--out", required=True, help="dataset root (labels.json, train.json, validation.json, videos/)")
+    g.add_argument("--tasks", nargs="*", default=None, help="task ids (default: all)")
+    g.add_argument("--per-task", type=int, default=20)
+    g.add_argument("--workers", type=int, default=2)
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--json", action="store_true", help="print the yield table as JSON")
+    g.set_defaults(func=cmd_generate)
+    p.set_defaults(func=lambda a: (p.print_help(), 0)[1])
+
+
+def cmd_generate(args) -> int:
+    import time
+
+    from ..demos.generate import DemoConfig, generate
+    from ..tasks.registry import get_task, task_ids
+
+    tasks = [get_task(t).id for t in args.tasks] if args.tasks else task_ids()
+    t0 = time.perf_counter()
+    stats = generate(args.out, tasks, DemoConfig(per_task=args.per_task, seed=args.seed, workers=args.workers),
+                     progress=not args.json)
+    elapsed = time.perf_counter() - t0
+    kept = sum(stats[str(t)]["kept"] for t in tasks if str(t) in stats)
+    if args.json:
+        print(json.dumps({"tasks": {t: stats.get(str(t)) for t in tasks}, "seconds": elapsed, "kept": kept}))
+    else:
+        for t in tasks:
+            s = stats.get(str(t), {})
+            print(f"{t:>4}  kept {s.get('kept', 0):>4} of {s.get('attempts', 0):>4} attempts "
+                  f"(yield {s.get('yield', 0):.2f})  {get_task(t).template}")
+        print(f"{kept} demonstrations in {elapsed:.0f} s ({kept / max(elapsed, 1e-9):.2f} per s) -> {args.out}")
+    short = [t for t in tasks if stats.get(str(t), {}).get("kept", 0) < args.per_task]
+    if short:
+        print(f"warning: fewer than {args.per_task} kept for tasks {short} (low yield)")
+    return 0

@@ -1,0 +1,191 @@
+"""Demonstration videos in the Something-Something v2 layout, performed by the non-robot hand.
+
+Each attempt (task, index) builds a randomised scene from the seed: table colour, object colours,
+sizes and shapes, light direction, a small camera jitter, the hand's skin, sleeve and size, and
+the speed of the motion. The hand executes the task's motion script; the video is kept only if
+the task's success predicate holds. Attempts are numbered, so a run is deterministic, can be run
+with any number of workers, and resumes where it stopped (video ids are task * 100000 + attempt).
+"""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+ID_STRIDE = 100000
+VALIDATION_EVERY = 5  # every 5th kept demonstration of a task goes to the validation split
+
+COLOURS = {
+    "red": (0.85, 0.15, 0.12), "orange": (0.95, 0.5, 0.1), "yellow": (0.95, 0.85, 0.15),
+    "green": (0.2, 0.7, 0.25), "blue": (0.15, 0.3, 0.85), "purple": (0.55, 0.25, 0.7),
+    "pink": (0.95, 0.5, 0.7), "white": (0.92, 0.92, 0.9), "black": (0.12, 0.12, 0.12),
+    "brown": (0.45, 0.28, 0.15), "grey": (0.5, 0.5, 0.52), "teal": (0.1, 0.6, 0.6),
+}
+TABLE_COLOURS = [(0.62, 0.5, 0.38), (0.75, 0.7, 0.6), (0.45, 0.33, 0.25), (0.55, 0.55, 0.58),
+                 (0.8, 0.78, 0.72), (0.35, 0.4, 0.35), (0.6, 0.45, 0.4)]
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    per_task: int = 20
+    seed: int = 0
+    workers: int = 1
+    max_attempts_factor: int = 4  # give up on a task after per_task * factor attempts
+    fps: float = 12.0
+
+
+def _randomise_objects(spec, rng: np.random.Generator):
+    """New colours / sizes / shapes for a task's objects; names stay, so predicates still apply."""
+    from ..sim.world import ObjectSpec
+
+    objects, words = [], {}
+    for obj in spec.objects:
+        colour = list(COLOURS)[rng.integers(len(COLOURS))]
+        rgba = (*COLOURS[colour], 1.0)
+        if obj.shape == "box":
+            size = tuple(float(v * rng.uniform(0.85, 1.12)) for v in obj.size)
+            if rng.random() < 0.35 and not obj.fixed:  # a cylinder of the same footprint instead
+                new = replace(obj, shape="cylinder", size=(min(size[0], size[1]) / 2, size[2]), rgba=rgba)
+                kind = "cylinder"
+            else:
+                new = replace(obj, size=size, rgba=rgba)
+                kind = "box" if max(size) / min(size) > 1.2 else "cube"
+        elif obj.shape == "cylinder":
+            new = replace(obj, size=(float(obj.size[0] * rng.uniform(0.85, 1.12)), float(obj.size[1] * rng.uniform(0.85, 1.12))), rgba=rgba)
+            kind = "cylinder"
+        elif obj.shape == "sphere":
+            new = replace(obj, size=(float(obj.size[0] * rng.uniform(0.85, 1.12)),), rgba=rgba)
+            kind = "ball"
+        else:
+            new, kind = replace(obj, rgba=rgba), "object"
+        objects.append(new)
+        words[obj.name] = f"{colour} {kind}"
+    return replace(spec, objects=tuple(objects)), words
+
+
+def _time_warp(keys, factor: float):
+    from ..tasks.spec import KeyPose
+
+    return [KeyPose(min(0.9, k.t * factor), k.pos, k.opening) for k in keys]
+
+
+_STATE: dict = {}
+
+
+def _worker_init() -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from ..sim.world import World
+
+    _STATE["world"] = World()
+    _STATE["world"].hide_robot()
+
+
+def attempt(task_id: int, index: int, seed: int) -> dict:
+    """One randomised demonstration attempt; returns its frames when the task's predicate holds."""
+    from ..sim.executor import Executor
+    from ..sim.world import CameraConfig
+    from ..tasks.registry import get_task
+    from ..tasks.runtime import TaskInstance
+    from ..tasks.spec import Scene, script_path
+    from ..trajectory import TrajectoryModel
+    from .hand import HandActor, HandStyle
+
+    if "world" not in _STATE:
+        _worker_init()
+    world = _STATE["world"]
+    rng = np.random.default_rng([seed, task_id, index, 31])
+    base = get_task(task_id)
+    spec, words = _randomise_objects(base, rng)
+    cam = CameraConfig()
+    eye = np.array(cam.eye) + rng.uniform(-0.04, 0.04, 3)
+    target = np.array(cam.target) + rng.uniform(-0.025, 0.025, 3)
+    light = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0.6, 1.5)])
+    world.set_camera(eye, target, light)
+    table = TABLE_COLOURS[rng.integers(len(TABLE_COLOURS))]
+    world.set_table_color((*[float(np.clip(c + rng.uniform(-0.05, 0.05), 0, 1)) for c in table], 1.0))
+    hand = HandActor(world, HandStyle.sample(rng))
+    try:
+        inst = TaskInstance(spec, world)
+        poses, start, held, joints = inst.reset_objects(int(rng.integers(2**31)))
+        hand.place(start, hold=held)
+        hand.set_opening(spec.start.opening)
+        scene = Scene(spec.id, index, poses, dict(world.object_specs), start, spec.start.opening, held, joints)
+        model = TrajectoryModel()
+        keys = _time_warp(spec.script(scene), float(rng.uniform(0.8, 1.15)))
+        path = script_path(keys, start, spec.start.opening, model.steps)
+        executor = Executor(world, model, render_every=1, actor=hand)
+        record = executor.run_path(path, None, spec.id, index, spec.object_names, spec.graspable,
+                                   spec.start.opening, spec.probe)
+        ok = (not record.failed) and bool(spec.success(record, scene))
+        placeholders = [words[n] for n in spec.placeholder_objects()]
+        return {"task": task_id, "index": index, "success": ok, "placeholders": placeholders,
+                "frames": record.frames if ok else None, "reason": record.failure_reason}
+    finally:
+        hand.remove()
+
+
+def _attempt_job(args):
+    return attempt(*args)
+
+
+def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progress: bool = True) -> dict:
+    """Write ``config.per_task`` kept demonstrations per task into ``out``; returns the yield table."""
+    import multiprocessing as mp
+
+    from tqdm import tqdm
+
+    from ..tasks.registry import get_task
+    from .sthsth import SthSthWriter
+
+    out = Path(out)
+    writer = SthSthWriter(out, fps=config.fps)
+    yield_path = out / "yield.json"
+    stats = json.loads(yield_path.read_text()) if yield_path.exists() else {}
+    done: dict[int, list[int]] = {t: [] for t in tasks}
+    for split in ("train", "validation"):
+        for e in writer.entries(split):
+            vid = int(e["id"])
+            if vid // ID_STRIDE in done:
+                done[vid // ID_STRIDE].append(vid % ID_STRIDE)
+    total = config.per_task * len(tasks)
+    bar = tqdm(total=total, initial=sum(min(len(v), config.per_task) for v in done.values()), unit="demo",
+               desc="demos", disable=not progress)
+    pool = None
+    if config.workers > 1:
+        pool = mp.get_context("spawn").Pool(config.workers, initializer=_worker_init)
+    try:
+        for task_id in tasks:
+            spec = get_task(task_id)
+            kept = len(done[task_id])
+            next_index = max(done[task_id], default=-1) + 1
+            st = stats.setdefault(str(task_id), {"attempts": 0, "kept": 0})
+            limit = config.per_task * config.max_attempts_factor
+            while kept < config.per_task and next_index < limit:
+                wave = list(range(next_index, min(limit, next_index + max(2, 2 * config.workers))))
+                jobs = [(task_id, i, config.seed) for i in wave]
+                results = pool.map(_attempt_job, jobs) if pool else [_attempt_job(j) for j in jobs]
+                for res in results:  # in attempt order: the kept set does not depend on workers
+                    next_index = res["index"] + 1
+                    st["attempts"] += 1
+                    if not res["success"]:
+                        continue
+                    split = "validation" if kept % VALIDATION_EVERY == VALIDATION_EVERY - 1 else "train"
+                    writer.add(res["frames"], spec.template, res["placeholders"], split=split,
+                               video_id=task_id * ID_STRIDE + res["index"])
+                    kept += 1
+                    st["kept"] += 1
+                    bar.update(1)
+                    if kept >= config.per_task:
+                        break
+                st["yield"] = st["kept"] / max(1, st["attempts"])
+                yield_path.write_text(json.dumps(stats, indent=1))
+    finally:
+        writer.close()
+        bar.close()
+        if pool is not None:
+            pool.close()
+            pool.join()
+    return stats

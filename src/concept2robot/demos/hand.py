@@ -1,0 +1,203 @@
+"""The demonstrator: a floating, non-robot "hand" (palm, four fingers, thumb and a forearm).
+
+It plays the human in the demonstration videos, so it must not look like the Panda: skin tones,
+a sleeve, no links or gripper. It is a dynamic body dragged by a fixed constraint to each target
+(so pushes are physical), grasps by attaching the object (a fixed constraint, with hand-object
+collisions switched off while held), and its fingertips share the footprint of the Panda's closed
+fingers, so every task's motion script means the same thing for both embodiments.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as pb
+
+from ..sim.geometry import down_quat
+from ..sim.world import World
+
+DRIVE_FORCE = 60.0  # N: a compliant arm, so a quick poke does not fling objects across the table
+
+SKIN_TONES = [
+    (0.98, 0.84, 0.72), (0.93, 0.76, 0.62), (0.85, 0.65, 0.5), (0.72, 0.52, 0.38),
+    (0.58, 0.4, 0.28), (0.45, 0.3, 0.2), (0.36, 0.24, 0.16),
+]
+SLEEVE_COLOURS = [(0.2, 0.25, 0.5), (0.6, 0.1, 0.1), (0.15, 0.15, 0.15), (0.3, 0.5, 0.3), (0.85, 0.85, 0.8)]
+
+
+@dataclass(frozen=True)
+class HandStyle:
+    skin: tuple[float, float, float] = SKIN_TONES[1]
+    sleeve: tuple[float, float, float] = SLEEVE_COLOURS[0]
+    scale: float = 1.0  # 0.92 .. 1.08 keeps the fingertip footprint close to the Panda's
+
+    @staticmethod
+    def sample(rng: np.random.Generator) -> "HandStyle":
+        skin = SKIN_TONES[rng.integers(len(SKIN_TONES))]
+        sleeve = SLEEVE_COLOURS[rng.integers(len(SLEEVE_COLOURS))]
+        return HandStyle(tuple(float(c) for c in skin), tuple(float(c) for c in sleeve), float(rng.uniform(0.92, 1.08)))
+
+
+class HandActor:
+    """Same interface as ``sim.executor.RobotActor``; builds its body into ``world`` (robot hidden)."""
+
+    FINGER_LEN = 0.06
+    PALM_HALF = (0.035, 0.045, 0.012)
+
+    def __init__(self, world: World, style: HandStyle = HandStyle()):
+        self.world = world
+        self.style = style
+        c = world.client
+        s = style.scale
+        skin = [*style.skin, 1.0]
+        ph = [v * s for v in self.PALM_HALF]
+        L = self.FINGER_LEN * s
+        # grasp point: between the fingertips, 11 mm above their ends (as for the Panda's pads)
+        self.grasp_offset = np.array([0.0, 0.0, -(ph[2] + L) + 0.011])
+        finger_half = [0.008 * s, 0.0075 * s, L / 2]
+        thumb_half = [0.009 * s, 0.009 * s, L * 0.42]
+        links = []
+        # fingers and thumb span x in [-14, 14] mm and y in [-30, 30] mm, like the closed pads
+        for y in (-0.0225, -0.0075, 0.0075, 0.0225):
+            links.append((finger_half, [0.005 * s, y * s, -(ph[2] + L / 2)], True))
+        links.append((thumb_half, [-0.005 * s, 0.0, -(ph[2] + thumb_half[2])], True))
+        col_ids, vis_ids, positions = [], [], []
+        for half, pos, collide in links:
+            col_ids.append(pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c) if collide else -1)
+            vis_ids.append(pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=skin, physicsClientId=c))
+            positions.append(pos)
+        # forearm in a sleeve, reaching back over the table (visual only)
+        arm_len = 0.34 * s
+        arm_dir = np.array([-0.75, 0.0, 0.66])
+        arm_dir /= np.linalg.norm(arm_dir)
+        arm_q = pb.getQuaternionFromEuler([0.0, -np.arccos(arm_dir[2]), 0.0])
+        col_ids.append(-1)
+        vis_ids.append(pb.createVisualShape(pb.GEOM_CYLINDER, radius=0.032 * s, length=arm_len,
+                                            rgbaColor=[*style.sleeve, 1.0], visualFrameOrientation=arm_q,
+                                            physicsClientId=c))
+        positions.append(list(arm_dir * (arm_len / 2 + 0.02 * s)))
+        n = len(col_ids)
+        self.body = pb.createMultiBody(
+            baseMass=0.6,
+            baseCollisionShapeIndex=pb.createCollisionShape(pb.GEOM_BOX, halfExtents=ph, physicsClientId=c),
+            baseVisualShapeIndex=pb.createVisualShape(pb.GEOM_BOX, halfExtents=ph, rgbaColor=skin, physicsClientId=c),
+            basePosition=[0.5, 0.0, 0.4],
+            linkMasses=[0.02] * n, linkCollisionShapeIndices=col_ids, linkVisualShapeIndices=vis_ids,
+            linkPositions=positions, linkOrientations=[[0, 0, 0, 1]] * n,
+            linkInertialFramePositions=[[0, 0, 0]] * n, linkInertialFrameOrientations=[[0, 0, 0, 1]] * n,
+            linkParentIndices=[0] * n, linkJointTypes=[pb.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n,
+            physicsClientId=c,
+        )
+        for link in range(-1, n):
+            pb.changeDynamics(self.body, link, lateralFriction=0.9, physicsClientId=c)
+        self._n_links = n
+        self._n_fingers = len(links)
+        self._open = False
+        self._drive = pb.createConstraint(self.body, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
+                                          [0.5, 0.0, 0.4], physicsClientId=c)
+        pb.changeConstraint(self._drive, maxForce=DRIVE_FORCE, physicsClientId=c)
+        self._grasp: int | None = None
+        self.holding: str | None = None
+        self._orn = down_quat(0.0)
+        self._palm_rot = np.eye(3)
+
+    # --- placement ------------------------------------------------------------------------------
+    def place(self, grasp_point: np.ndarray, hold: str | None = None) -> None:
+        self.release()
+        c = self.world.client
+        palm = np.asarray(grasp_point, float) - self.grasp_offset
+        pb.resetBasePositionAndOrientation(self.body, palm.tolist(), [0, 0, 0, 1], physicsClientId=c)
+        pb.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0], physicsClientId=c)
+        pb.changeConstraint(self._drive, jointChildPivot=palm.tolist(), jointChildFrameOrientation=[0, 0, 0, 1],
+                            maxForce=DRIVE_FORCE, physicsClientId=c)
+        if hold is not None:
+            self.attach(hold)
+
+    def reset(self) -> None:
+        pass
+
+    # --- the actor interface ----------------------------------------------------------------------
+    def pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Grasp point and the orientation of the Panda's tool frame (pointing down), for parity."""
+        pos, _ = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.world.client)
+        return np.asarray(pos) + self.grasp_offset, self._orn
+
+    def drive(self, pos: np.ndarray, rot: np.ndarray, vel: np.ndarray) -> None:
+        palm = np.asarray(pos) - self.grasp_offset
+        pb.changeConstraint(self._drive, jointChildPivot=palm.tolist(), jointChildFrameOrientation=[0, 0, 0, 1],
+                            maxForce=DRIVE_FORCE, physicsClientId=self.world.client)
+
+    def set_opening(self, opening: float) -> None:
+        """An open hand is spread around what it reaches for: its fingers pass objects by.
+
+        The fingers do not articulate, so an open hand switches the fingers' collisions off (as
+        the Panda's open pads, 8 cm apart, straddle the object); closed, they collide again.
+        """
+        is_open = opening >= 0.5
+        if not is_open and self._open:
+            self._close_on_nearby()  # take hold before the fingers become solid again
+        if is_open != self._open:
+            # pairwise filters: PyBullet's group masks did not reliably reach every link (measured)
+            for name, body in self.world.objects.items():
+                if name != self.holding:
+                    for link in range(self._n_fingers):
+                        pb.setCollisionFilterPair(self.body, body, link, -1, int(not is_open),
+                                                  physicsClientId=self.world.client)
+            self._open = is_open
+
+    def update_grasp(self, opening: float) -> None:
+        """Release when opened; take hold only at the moment of closing (see ``set_opening``), so
+        a closed hand resting on an object does not pick it up."""
+        if opening >= 0.5:
+            self.release()
+
+    def _close_on_nearby(self) -> None:
+        if self.holding is None:
+            here, _ = self.pose()
+            for name, spec in self.world.object_specs.items():
+                if spec.fixed:
+                    continue
+                rel = self.world.object_pose(name)[:3] - here
+                # within reach of the fingers: under the palm, between the fingertips' height and 4 cm below
+                if np.linalg.norm(rel[:2]) < 0.03 and -0.04 < rel[2] < 0.02:
+                    self.attach(name)
+                    break
+
+    def attach(self, name: str) -> None:
+        c = self.world.client
+        body = self.world.objects[name]
+        hpos, horn = pb.getBasePositionAndOrientation(self.body, physicsClientId=c)
+        opos, oorn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+        inv_pos, inv_orn = pb.invertTransform(hpos, horn)
+        rel_pos, rel_orn = pb.multiplyTransforms(inv_pos, inv_orn, opos, oorn)
+        self._grasp = pb.createConstraint(self.body, -1, body, -1, pb.JOINT_FIXED, [0, 0, 0], rel_pos, [0, 0, 0],
+                                          parentFrameOrientation=rel_orn, physicsClientId=c)
+        pb.changeConstraint(self._grasp, maxForce=60.0, physicsClientId=c)
+        self._set_collisions(body, False)
+        self.holding = name
+
+    def release(self) -> None:
+        if self._grasp is not None:
+            pb.removeConstraint(self._grasp, physicsClientId=self.world.client)
+            self._set_collisions(self.world.objects[self.holding], True)
+        self._grasp = None
+        self.holding = None
+
+    def _set_collisions(self, body: int, enable: bool) -> None:
+        for link in range(-1, self._n_links if not (enable and self._open) else 0):
+            pb.setCollisionFilterPair(self.body, body, link, -1, int(enable), physicsClientId=self.world.client)
+
+    def touches(self, body: int) -> bool:
+        return bool(pb.getContactPoints(self.body, body, physicsClientId=self.world.client))
+
+    def pads_touch(self, name: str) -> bool:
+        return self.holding == name
+
+    def health(self) -> str:
+        _, ang = pb.getBaseVelocity(self.body, physicsClientId=self.world.client)
+        return "physics blow-up: hand spinning" if np.linalg.norm(ang) > 50 else ""
+
+    def remove(self) -> None:
+        self.release()
+        pb.removeConstraint(self._drive, physicsClientId=self.world.client)
+        pb.removeBody(self.body, physicsClientId=self.world.client)

@@ -1,0 +1,214 @@
+"""Procedural assets: parametric URDFs (open boxes, a drawer cabinet, a hinged book, a ramp, a
+socket, a scoop) written once to a temp dir and returned as ``ObjectSpec``s.
+
+Every asset's base frame sits at the centre of its bounding box (``ObjectSpec.extents``), so the
+task runtime places it on the table like a primitive. Masses and frictions are ordinary values
+(tens to hundreds of grams, friction 0.5-1.0).
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+
+from .world import ObjectSpec
+
+Vec = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Box:
+    """A box geometry: full ``size``, centre ``xyz`` and roll-pitch-yaw ``rpy`` in its link's frame."""
+
+    size: Vec
+    xyz: Vec = (0.0, 0.0, 0.0)
+    rpy: Vec = (0.0, 0.0, 0.0)
+    rgba: tuple[float, float, float, float] = (0.8, 0.8, 0.8, 1.0)
+
+
+@dataclass(frozen=True)
+class Hull:
+    """A convex polyhedron given by its vertices and (outward, counter-clockwise) faces, in its link's frame."""
+
+    vertices: tuple[Vec, ...]
+    faces: tuple[tuple[int, ...], ...]
+    rgba: tuple[float, float, float, float] = (0.8, 0.8, 0.8, 1.0)
+
+    def obj_path(self) -> str:
+        lines = [f"v {x:.6g} {y:.6g} {z:.6g}" for x, y, z in self.vertices]
+        lines += ["f " + " ".join(str(i + 1) for i in face) for face in self.faces]
+        return _write("hull", "\n".join(lines) + "\n", "obj")
+
+
+def frustum(bottom: tuple[float, float], top: tuple[float, float], height: float, rgba) -> Hull:
+    """A truncated pyramid centred on the origin: ``bottom`` and ``top`` rectangles' full x, y sizes."""
+    (bx, by), (tx, ty), h = bottom, top, height / 2
+    v = [(-bx / 2, -by / 2, -h), (bx / 2, -by / 2, -h), (bx / 2, by / 2, -h), (-bx / 2, by / 2, -h),
+         (-tx / 2, -ty / 2, h), (tx / 2, -ty / 2, h), (tx / 2, ty / 2, h), (-tx / 2, ty / 2, h)]
+    f = [(0, 3, 2, 1), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
+    return Hull(tuple(v), tuple(f), rgba)
+
+
+def wedge(width: float, run: float, rise: float, rgba) -> Hull:
+    """A triangular prism centred on its bounding box: the slope rises along +y, full ``width`` in x."""
+    w, r, h = width / 2, run / 2, rise / 2
+    v = [(-w, -r, -h), (w, -r, -h), (w, r, -h), (-w, r, -h), (-w, r, h), (w, r, h)]
+    f = [(0, 3, 2, 1), (0, 1, 5, 4), (3, 4, 5, 2), (0, 4, 3), (1, 2, 5)]
+    return Hull(tuple(v), tuple(f), rgba)
+
+
+def _f(v) -> str:
+    return " ".join(f"{x:.6g}" for x in v)
+
+
+def _link(name: str, boxes: list[Box], mass: float, inertia_size: Vec) -> str:
+    sx, sy, sz = inertia_size
+    ixx, iyy, izz = (mass * (sy * sy + sz * sz) / 12, mass * (sx * sx + sz * sz) / 12, mass * (sx * sx + sy * sy) / 12)
+    parts = [f'<link name="{name}"><inertial><origin xyz="0 0 0"/><mass value="{mass:.6g}"/>'
+             f'<inertia ixx="{ixx:.6g}" iyy="{iyy:.6g}" izz="{izz:.6g}" ixy="0" ixz="0" iyz="0"/></inertial>']
+    for b in boxes:
+        if isinstance(b, Hull):
+            origin = '<origin xyz="0 0 0"/>'
+            geom = f'<geometry><mesh filename="{b.obj_path()}" scale="1 1 1"/></geometry>'
+        else:
+            origin = f'<origin xyz="{_f(b.xyz)}" rpy="{_f(b.rpy)}"/>'
+            geom = f'<geometry><box size="{_f(b.size)}"/></geometry>'
+        parts.append(f'<visual>{origin}{geom}<material name="m"><color rgba="{_f(b.rgba)}"/></material></visual>')
+        parts.append(f'<collision>{origin}{geom}</collision>')
+    parts.append("</link>")
+    return "".join(parts)
+
+
+def write_urdf(name: str, text: str) -> str:
+    """Write a URDF (once per content) into the temp cache and return its path."""
+    return _write(name, text, "urdf")
+
+
+def _write(name: str, text: str, ext: str) -> str:
+    digest = hashlib.sha1(text.encode()).hexdigest()[:12]
+    cache = os.path.join(tempfile.gettempdir(), "concept2robot", "assets")
+    os.makedirs(cache, exist_ok=True)
+    path = os.path.join(cache, f"{name}_{digest}.{ext}")
+    if not os.path.exists(path):
+        tmp = f"{path}.{os.getpid()}.tmp"
+        with open(tmp, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    return path
+
+
+def compound(name: str, boxes: list[Box], mass: float, extents: Vec, friction: float = 0.8,
+             fixed: bool = False, rgba=None) -> ObjectSpec:
+    """A rigid object made of several boxes (positions relative to the bounding box's centre)."""
+    text = f'<?xml version="1.0"?><robot name="{name}">{_link("base", boxes, mass, extents)}</robot>'
+    return ObjectSpec(name, "urdf", extents, rgba, mass=mass, friction=friction, urdf=write_urdf(name, text),
+                      fixed=fixed, extents=tuple(extents))
+
+
+# --- open boxes: bins, cups, covers -------------------------------------------------------------------
+def open_box(name: str, inner: tuple[float, float], height: float, wall: float = 0.006, floor: float = 0.006,
+             rgba=(0.3, 0.55, 0.85, 1.0), mass: float = 0.25, friction: float = 0.8, upside_down: bool = False,
+             fixed: bool = False) -> ObjectSpec:
+    """A box open at the top (a bin or cup); ``upside_down`` puts the opening at the bottom (a cover)."""
+    ix, iy = inner
+    ox, oy = ix + 2 * wall, iy + 2 * wall
+    fz = (height - floor) / 2 * (1 if upside_down else -1)
+    wz = (floor / 2) * (-1 if upside_down else 1)
+    wh = height - floor
+    boxes = [Box((ox, oy, floor), (0, 0, fz), rgba=rgba),
+             Box((wall, oy, wh), (-(ix + wall) / 2, 0, wz), rgba=rgba),
+             Box((wall, oy, wh), ((ix + wall) / 2, 0, wz), rgba=rgba),
+             Box((ix, wall, wh), (0, -(iy + wall) / 2, wz), rgba=rgba),
+             Box((ix, wall, wh), (0, (iy + wall) / 2, wz), rgba=rgba)]
+    return compound(name, boxes, mass, (ox, oy, height), friction, fixed)
+
+
+# --- a ramp (a fixed wedge) and a stage with bevelled edges ---------------------------------------
+def ramp(name: str, run: float = 0.26, width: float = 0.14, angle_deg: float = 15.0,
+         rgba=(0.7, 0.55, 0.35, 1.0), friction: float = 0.6) -> ObjectSpec:
+    """A fixed wedge whose slope rises along +y from the table (at y = -run/2) to ``run * tan(angle)``."""
+    rise = run * math.tan(math.radians(angle_deg))
+    return compound(name, [wedge(width, run, rise, rgba)], 2.0, (width, run, rise), friction, fixed=True)
+
+
+def ramp_surface_z(spec: ObjectSpec, y_rel: float) -> float:
+    """Height above the table of a ramp's slope at ``y_rel`` (along its run, from its centre)."""
+    _, run, rise = spec.extents
+    return float(min(max((y_rel + run / 2) / run, 0.0), 1.0) * rise)
+
+
+def bevelled_platform(name: str, top: tuple[float, float] = (0.12, 0.12), height: float = 0.012,
+                      bevel: float = 0.04, rgba=(0.3, 0.45, 0.75, 1.0), mass: float = 1.0,
+                      friction: float = 0.8) -> ObjectSpec:
+    """A low flat stage whose four edges slope down to the table (so a pushed object can slide up)."""
+    tx, ty = top
+    hull = frustum((tx + 2 * bevel, ty + 2 * bevel), top, height, rgba)
+    return compound(name, [hull], mass, (tx + 2 * bevel, ty + 2 * bevel, height), friction)
+
+
+# --- articulated: a drawer cabinet and a hinged book --------------------------------------------
+def _robot(name: str, links: list[str], joints: list[str]) -> str:
+    return f'<?xml version="1.0"?><robot name="{name}">{"".join(links)}{"".join(joints)}</robot>'
+
+
+def drawer_cabinet(name: str = "cabinet", outer: Vec = (0.16, 0.18, 0.1), wall: float = 0.008, travel: float = 0.12,
+                   rgba=(0.6, 0.45, 0.3, 1.0), drawer_rgba=(0.85, 0.7, 0.45, 1.0), drawer_mass: float = 0.3,
+                   friction: float = 0.8, joint_friction: float = 0.6, handle_gap: float = 0.035) -> ObjectSpec:
+    """A fixed cabinet open towards +x with a drawer on a prismatic joint (0 closed .. ``travel`` open).
+
+    The drawer front carries a bar handle standing ``handle_gap`` off it (fingers hook behind it).
+    Joint 0 is the drawer's slide along +x.
+    """
+    ox, oy, oz = outer
+    ix, iy, iz = ox - wall, oy - 2 * wall, oz - 2 * wall
+    shell = [Box((ox, oy, wall), (0, 0, -(oz - wall) / 2), rgba=rgba), Box((ox, oy, wall), (0, 0, (oz - wall) / 2), rgba=rgba),
+             Box((ox, wall, oz), (0, -(oy - wall) / 2, 0), rgba=rgba), Box((ox, wall, oz), (0, (oy - wall) / 2, 0), rgba=rgba),
+             Box((wall, oy, oz), (-(ox - wall) / 2, 0, 0), rgba=rgba)]
+    # drawer (in its link frame, origin at the cabinet's centre when closed)
+    dx, dy, dz = ix - 0.004, iy - 0.006, iz - 0.006
+    t = 0.006
+    front_x = ox / 2  # the drawer's front face sits flush with the cabinet's open side
+    drawer = [Box((dx, dy, t), (front_x - t - dx / 2 + t / 2, 0, -dz / 2 + t / 2), rgba=drawer_rgba),
+              Box((t, dy, dz), (front_x - dx + t / 2, 0, 0), rgba=drawer_rgba),
+              Box((dx, t, dz * 0.8), (front_x - dx / 2, -(dy - t) / 2, -dz * 0.1), rgba=drawer_rgba),
+              Box((dx, t, dz * 0.8), (front_x - dx / 2, (dy - t) / 2, -dz * 0.1), rgba=drawer_rgba),
+              Box((t, oy - 0.004, oz - 0.004), (front_x + t / 2, 0, 0), rgba=drawer_rgba)]
+    hz = 0.0
+    bar = 0.012
+    drawer += [Box((handle_gap, 0.012, 0.012), (front_x + t + handle_gap / 2, -0.035, hz), rgba=(0.2, 0.2, 0.2, 1.0)),
+               Box((handle_gap, 0.012, 0.012), (front_x + t + handle_gap / 2, 0.035, hz), rgba=(0.2, 0.2, 0.2, 1.0)),
+               Box((bar, 0.082, bar), (front_x + t + handle_gap + bar / 2, 0, hz), rgba=(0.2, 0.2, 0.2, 1.0))]
+    links = [_link("cabinet", shell, 5.0, outer), _link("drawer", drawer, drawer_mass, (dx, dy, dz))]
+    joints = [f'<joint name="slide" type="prismatic"><parent link="cabinet"/><child link="drawer"/>'
+              f'<origin xyz="0 0 0"/><axis xyz="1 0 0"/>'
+              f'<limit lower="0" upper="{travel:.6g}" effort="100" velocity="1"/><dynamics damping="1.0"/></joint>']
+    text = _robot(name, links, joints)
+    return ObjectSpec(name, "urdf", outer, None, mass=5.0, friction=friction, urdf=write_urdf(name, text), fixed=True,
+                      extents=outer, joint_friction=joint_friction)
+
+
+def book(name: str = "book", cover: tuple[float, float] = (0.1, 0.14), thickness: float = 0.012,
+         rgba=(0.55, 0.15, 0.15, 1.0), page_rgba=(0.95, 0.93, 0.85, 1.0), mass: float = 0.3,
+         joint_friction: float = 0.02, tab: float = 0.03) -> ObjectSpec:
+    """An open book lying flat: a back half (the base) and a front half on a hinge along y at the spine.
+
+    The base half lies at -x of the spine, the free half at +x; joint 0 is the hinge angle
+    (0 = open flat, pi = closed onto the base half). The free half carries a small upright tab at
+    its outer edge that a finger can lift it by.
+    """
+    cx, cy = cover
+    base = [Box((cx, cy, thickness), (-cx / 2, 0, 0), rgba=rgba), Box((cx - 0.01, cy - 0.01, 0.002), (-cx / 2, 0, thickness / 2 + 0.001), rgba=page_rgba)]
+    z = -thickness / 2  # the leaf's frame is the hinge, on the top surface at the spine
+    leaf = [Box((cx, cy, thickness), (cx / 2, 0, z), rgba=rgba), Box((cx - 0.01, cy - 0.01, 0.002), (cx / 2, 0, z + thickness / 2 + 0.001), rgba=page_rgba),
+            Box((0.008, 0.05, tab), (cx - 0.004, 0, z + thickness / 2 + tab / 2), rgba=rgba)]
+    links = [_link("back", base, mass / 2, (cx, cy, thickness)), _link("front", leaf, mass / 2, (cx, cy, thickness))]
+    # hinge at the spine, on the top surface so the leaf folds over onto the back half; rotating
+    # the leaf about -y lifts its +x edge
+    joints = [f'<joint name="hinge" type="revolute"><parent link="back"/><child link="front"/>'
+              f'<origin xyz="0 0 {thickness / 2:.6g}"/><axis xyz="0 -1 0"/>'
+              f'<limit lower="0" upper="{math.pi - 0.05:.6g}" effort="10" velocity="10"/><dynamics damping="0.01"/></joint>']
+    text = _robot(name, links, joints)
+    return ObjectSpec(name, "urdf", (2 * cx, cy, thickness), None, mass=mass, friction=0.8, urdf=write_urdf(name, text),
+                      extents=(2 * cx, cy, thickness), joint_friction=joint_friction)

@@ -53,6 +53,9 @@ class DDPGConfig:
     batch_size: int = 64
     actor_update_every: int = 2
     grad_clip_norm: float | None = 10.0
+    # Penalty on the actor's pre-tanh outputs: keeps it out of tanh saturation, where the critic's
+    # extrapolation would otherwise park it at the bounds with zero gradient for good.
+    actor_preact_penalty: float = 1e-2
     warmup_episodes: int = 1000
     warmup_sigma: float = 0.5
     noise_sigma_start: float = 0.5
@@ -263,8 +266,11 @@ class DDPGCEM:
                 # The critic's state branch does not depend on the actor: run it without a graph.
                 with torch.no_grad():
                     emb = self.critic.embed(img, tf)
-                q_pi = self.critic.q_from_embedding(emb, self.actor(img, tf))
+                a_pi, pre = self.actor.from_embedding(self.actor.encoder(img, tf), return_preact=True)
+                q_pi = self.critic.q_from_embedding(emb, a_pi)
                 actor_loss = -q_pi.mean()
+                if c.actor_preact_penalty:
+                    actor_loss = actor_loss + c.actor_preact_penalty * pre.pow(2).mean()
                 self.actor_opt.zero_grad(set_to_none=True)
                 actor_loss.backward()
             if c.grad_clip_norm:

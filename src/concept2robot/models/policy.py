@@ -139,21 +139,27 @@ class Actor(nn.Module):
         self.register_buffer("goal_scale", torch.as_tensor(self.trajectory.goal_bounds, dtype=torch.float32))
         self.register_buffer("force_scale", torch.as_tensor(self.trajectory.force_envelope(), dtype=torch.float32))
 
-    def goal_and_forces(self, embedding: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Task embedding (B, 384) -> goal delta (B, 7), forces (B, T, 7), both inside the bounds."""
-        goal = torch.tanh(self.goal_head(embedding)) * self.goal_scale
+    def goal_and_forces(self, embedding: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Task embedding (B, 384) -> goal delta (B, 7), forces (B, T, 7) inside the bounds, and the
+        pre-tanh values (B, 7 + 7T; zeros for the forces when goal_only) for a saturation penalty."""
+        pre_goal = self.goal_head(embedding)
+        goal = torch.tanh(pre_goal) * self.goal_scale
         B = embedding.shape[0]
         if self.goal_only:
-            return goal, embedding.new_zeros(B, self.steps, DOF)
+            zeros = embedding.new_zeros(B, self.steps, DOF)
+            return goal, zeros, torch.cat([pre_goal, zeros.reshape(B, -1)], dim=1)
         raw = self.force_head(embedding.unsqueeze(-1))  # (B, 7, 49)
         if raw.shape[-1] != self.steps:
             raw = F.interpolate(raw, size=self.steps, mode="linear", align_corners=True)
-        forces = torch.tanh(raw).transpose(1, 2) * self.force_scale[None, :, None]  # (B, T, 7)
-        return goal, forces
+        raw = raw.transpose(1, 2)  # (B, T, 7)
+        forces = torch.tanh(raw) * self.force_scale[None, :, None]
+        return goal, forces, torch.cat([pre_goal, raw.reshape(B, -1)], dim=1)
 
-    def from_embedding(self, embedding: torch.Tensor) -> torch.Tensor:
-        goal, forces = self.goal_and_forces(embedding)
-        return torch.cat([goal, forces.reshape(goal.shape[0], -1)], dim=1)
+    def from_embedding(self, embedding: torch.Tensor, return_preact: bool = False):
+        """Flat action (B, 7 + 7T); with ``return_preact`` also the pre-tanh values (same layout)."""
+        goal, forces, pre = self.goal_and_forces(embedding)
+        action = torch.cat([goal, forces.reshape(goal.shape[0], -1)], dim=1)
+        return (action, pre) if return_preact else action
 
     def forward(self, images: ImagesLike, instructions: Instructions) -> torch.Tensor:
         """Flat action (B, 7 + 7T) in the TrajectoryModel layout."""

@@ -17,7 +17,6 @@ atomically after every epoch.
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import random
@@ -257,6 +256,7 @@ def train_classifier(
     resume: bool = True,
     arch_kwargs: dict | None = None,
     label_smoothing: float = 0.0,
+    num_threads: int | None = None,
 ) -> dict:
     """Train a classifier on a Sth-Sth-layout data set; returns a summary (history, final metrics, paths).
 
@@ -265,7 +265,25 @@ def train_classifier(
     (``resume``): a checkpoint already at ``epochs`` returns at once; one trained with another
     arch, clip or label set raises :class:`CheckpointMismatchError` instead of being overwritten.
     TensorBoard logs go to ``log_dir`` (default: next to the checkpoint, ``<name>_tb/``).
+    ``num_threads`` sets torch's intra-op threads for the run (1 is much faster than 2 on a
+    2-core machine that something else is also using).
     """
+    args = dict(locals())
+    del args["num_threads"]
+    previous_threads = torch.get_num_threads()
+    if num_threads:
+        torch.set_num_threads(int(num_threads))
+    try:
+        return _train(**args)
+    finally:
+        torch.set_num_threads(previous_threads)
+
+
+def _train(
+    data_dir, arch, out_ckpt, epochs, batch_size, lr, seed, device, optimizer, weight_decay, momentum, clip_len, size,
+    short_side, num_workers, cache_dir, classes, video_dir, val_split, log_dir, tensorboard, progress, resume,
+    arch_kwargs, label_smoothing,
+) -> dict:
     from tqdm.auto import tqdm
 
     if arch not in ARCHS:
@@ -344,7 +362,7 @@ def train_classifier(
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()
-                loss_sum += float(loss) * len(y)
+                loss_sum += float(loss.detach()) * len(y)
                 correct += int((logits.argmax(1) == y).sum())
                 seen += len(y)
                 bar.set_postfix(loss=f"{loss_sum / seen:.3f}", acc=f"{correct / seen:.2f}")

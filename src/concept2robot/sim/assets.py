@@ -63,7 +63,7 @@ def _f(v) -> str:
     return " ".join(f"{x:.6g}" for x in v)
 
 
-def _link(name: str, boxes: list[Box], mass: float, inertia_size: Vec) -> str:
+def _link(name: str, boxes: list, mass: float, inertia_size: Vec, spheres=()) -> str:
     sx, sy, sz = inertia_size
     ixx, iyy, izz = (mass * (sy * sy + sz * sz) / 12, mass * (sx * sx + sz * sz) / 12, mass * (sx * sx + sy * sy) / 12)
     parts = [f'<link name="{name}"><inertial><origin xyz="0 0 0"/><mass value="{mass:.6g}"/>'
@@ -76,6 +76,11 @@ def _link(name: str, boxes: list[Box], mass: float, inertia_size: Vec) -> str:
             origin = f'<origin xyz="{_f(b.xyz)}" rpy="{_f(b.rpy)}"/>'
             geom = f'<geometry><box size="{_f(b.size)}"/></geometry>'
         parts.append(f'<visual>{origin}{geom}<material name="m"><color rgba="{_f(b.rgba)}"/></material></visual>')
+        parts.append(f'<collision>{origin}{geom}</collision>')
+    for radius, xyz, rgba in spheres:
+        origin = f'<origin xyz="{_f(xyz)}"/>'
+        geom = f'<geometry><sphere radius="{radius:.6g}"/></geometry>'
+        parts.append(f'<visual>{origin}{geom}<material name="m"><color rgba="{_f(rgba)}"/></material></visual>')
         parts.append(f'<collision>{origin}{geom}</collision>')
     parts.append("</link>")
     return "".join(parts)
@@ -155,11 +160,13 @@ def _robot(name: str, links: list[str], joints: list[str]) -> str:
 
 def drawer_cabinet(name: str = "cabinet", outer: Vec = (0.16, 0.18, 0.1), wall: float = 0.008, travel: float = 0.12,
                    rgba=(0.6, 0.45, 0.3, 1.0), drawer_rgba=(0.85, 0.7, 0.45, 1.0), drawer_mass: float = 0.3,
-                   friction: float = 0.8, joint_friction: float = 0.6, handle_gap: float = 0.035) -> ObjectSpec:
+                   friction: float = 0.8, joint_friction: float = 0.6, handle_gap: float = 0.035,
+                   handle_width: float = 0.1) -> ObjectSpec:
     """A fixed cabinet open towards +x with a drawer on a prismatic joint (0 closed .. ``travel`` open).
 
-    The drawer front carries a bar handle standing ``handle_gap`` off it (fingers hook behind it).
-    Joint 0 is the drawer's slide along +x.
+    The drawer front carries a bar handle standing ``handle_gap`` off it on two posts ``handle_width``
+    apart (closed fingers hook behind it). Joint 0 is the drawer's slide along +x. The bounding box
+    (``extents``) is the closed cabinet without its handle.
     """
     ox, oy, oz = outer
     ix, iy, iz = ox - wall, oy - 2 * wall, oz - 2 * wall
@@ -177,9 +184,10 @@ def drawer_cabinet(name: str = "cabinet", outer: Vec = (0.16, 0.18, 0.1), wall: 
               Box((t, oy - 0.004, oz - 0.004), (front_x + t / 2, 0, 0), rgba=drawer_rgba)]
     hz = 0.0
     bar = 0.012
-    drawer += [Box((handle_gap, 0.012, 0.012), (front_x + t + handle_gap / 2, -0.035, hz), rgba=(0.2, 0.2, 0.2, 1.0)),
-               Box((handle_gap, 0.012, 0.012), (front_x + t + handle_gap / 2, 0.035, hz), rgba=(0.2, 0.2, 0.2, 1.0)),
-               Box((bar, 0.082, bar), (front_x + t + handle_gap + bar / 2, 0, hz), rgba=(0.2, 0.2, 0.2, 1.0))]
+    hy = handle_width / 2
+    drawer += [Box((handle_gap, 0.012, 0.012), (front_x + t + handle_gap / 2, -hy, hz), rgba=(0.2, 0.2, 0.2, 1.0)),
+               Box((handle_gap, 0.012, 0.012), (front_x + t + handle_gap / 2, hy, hz), rgba=(0.2, 0.2, 0.2, 1.0)),
+               Box((bar, 2 * hy + 0.012, bar), (front_x + t + handle_gap + bar / 2, 0, hz), rgba=(0.2, 0.2, 0.2, 1.0))]
     links = [_link("cabinet", shell, 5.0, outer), _link("drawer", drawer, drawer_mass, (dx, dy, dz))]
     joints = [f'<joint name="slide" type="prismatic"><parent link="cabinet"/><child link="drawer"/>'
               f'<origin xyz="0 0 0"/><axis xyz="1 0 0"/>'
@@ -190,25 +198,35 @@ def drawer_cabinet(name: str = "cabinet", outer: Vec = (0.16, 0.18, 0.1), wall: 
 
 
 def book(name: str = "book", cover: tuple[float, float] = (0.1, 0.14), thickness: float = 0.012,
-         rgba=(0.55, 0.15, 0.15, 1.0), page_rgba=(0.95, 0.93, 0.85, 1.0), mass: float = 0.3,
-         joint_friction: float = 0.02, tab: float = 0.03) -> ObjectSpec:
-    """An open book lying flat: a back half (the base) and a front half on a hinge along y at the spine.
+         rgba=(0.55, 0.15, 0.15, 1.0), page_rgba=(0.95, 0.93, 0.85, 1.0), back_mass: float = 0.3,
+         leaf_mass: float = 0.1, joint_friction: float = 0.02, knob: float = 0.012) -> ObjectSpec:
+    """An open book lying flat: a back half (the base, at -x of the spine) and a front half (the leaf,
+    at +x) on a hinge along the spine.
 
-    The base half lies at -x of the spine, the free half at +x; joint 0 is the hinge angle
-    (0 = open flat, pi = closed onto the base half). The free half carries a small upright tab at
-    its outer edge that a finger can lift it by.
+    Joint 0 is the hinge angle: 0 = open flat, pi - 0.05 = closed onto the back half. The leaf
+    carries a ball knob of radius ``knob`` on its outer edge (a finger pinch can turn it there).
+    The base frame is at the spine, at mid-thickness; ``extents`` cover the open book.
     """
     cx, cy = cover
-    base = [Box((cx, cy, thickness), (-cx / 2, 0, 0), rgba=rgba), Box((cx - 0.01, cy - 0.01, 0.002), (-cx / 2, 0, thickness / 2 + 0.001), rgba=page_rgba)]
+    base = [Box((cx, cy, thickness), (-cx / 2, 0, 0), rgba=rgba),
+            Box((cx - 0.01, cy - 0.01, 0.002), (-cx / 2, 0, thickness / 2 + 0.001), rgba=page_rgba)]
     z = -thickness / 2  # the leaf's frame is the hinge, on the top surface at the spine
-    leaf = [Box((cx, cy, thickness), (cx / 2, 0, z), rgba=rgba), Box((cx - 0.01, cy - 0.01, 0.002), (cx / 2, 0, z + thickness / 2 + 0.001), rgba=page_rgba),
-            Box((0.008, 0.05, tab), (cx - 0.004, 0, z + thickness / 2 + tab / 2), rgba=rgba)]
-    links = [_link("back", base, mass / 2, (cx, cy, thickness)), _link("front", leaf, mass / 2, (cx, cy, thickness))]
-    # hinge at the spine, on the top surface so the leaf folds over onto the back half; rotating
-    # the leaf about -y lifts its +x edge
+    leaf = [Box((cx, cy, thickness), (cx / 2, 0, z), rgba=rgba),
+            Box((cx - 0.01, cy - 0.01, 0.002), (cx / 2, 0, z + thickness / 2 + 0.001), rgba=page_rgba)]
+    links = [_link("back", base, back_mass, (cx, cy, thickness)),
+             _link("front", leaf, leaf_mass, (cx, cy, thickness), spheres=[(knob, (cx + knob * 0.8, 0, z), (0.9, 0.8, 0.2, 1.0))])]
     joints = [f'<joint name="hinge" type="revolute"><parent link="back"/><child link="front"/>'
               f'<origin xyz="0 0 {thickness / 2:.6g}"/><axis xyz="0 -1 0"/>'
               f'<limit lower="0" upper="{math.pi - 0.05:.6g}" effort="10" velocity="10"/><dynamics damping="0.01"/></joint>']
     text = _robot(name, links, joints)
-    return ObjectSpec(name, "urdf", (2 * cx, cy, thickness), None, mass=mass, friction=0.8, urdf=write_urdf(name, text),
-                      extents=(2 * cx, cy, thickness), joint_friction=joint_friction)
+    return ObjectSpec(name, "urdf", (2 * cx, cy, thickness), None, mass=back_mass + leaf_mass, friction=0.8,
+                      urdf=write_urdf(name, text), extents=(2 * cx, cy, thickness), joint_friction=joint_friction)
+
+
+def book_knob(spec: ObjectSpec, angle: float) -> tuple[float, float, float]:
+    """Position of the knob's centre relative to the book's base frame at hinge angle ``angle``."""
+    cx, _, t = spec.extents[0] / 2, spec.extents[1], spec.extents[2]
+    r = 0.012
+    x, z = cx + r * 0.8, -t / 2  # in the hinge frame (at the spine, on the top surface)
+    c, s_ = math.cos(angle), math.sin(angle)
+    return (x * c - z * s_, 0.0, t / 2 + x * s_ + z * c)

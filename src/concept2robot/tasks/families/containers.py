@@ -15,11 +15,11 @@ from .common import bottom_at_release, on_table, release_step, still, up_cos, up
 from .tabletop import BLOCK
 
 WALL = 0.006
-BIN = open_box("bin", (0.09, 0.09), 0.05, wall=WALL, floor=WALL, rgba=(0.3, 0.55, 0.85, 1.0), mass=0.3)
+BIN = open_box("bin", (0.12, 0.12), 0.05, wall=WALL, floor=WALL, rgba=(0.3, 0.55, 0.85, 1.0), mass=0.3)
 NARROW = open_box("cup", (0.034, 0.034), 0.08, wall=WALL, floor=WALL, rgba=(0.25, 0.65, 0.45, 1.0), mass=0.25)
 INTO_LAYOUT = {
     "bin": Placement(x=(0.48, 0.56), y=(-0.1, -0.03)),
-    "block": Placement(x=(-0.02, 0.02), y=(0.19, 0.22), relative_to="bin", lift=0.1),
+    "block": Placement(x=(-0.02, 0.02), y=(0.2, 0.23), relative_to="bin", lift=0.1),
 }
 NARROW_LAYOUT = {
     "cup": Placement(x=(0.48, 0.56), y=(-0.1, -0.03)),
@@ -44,7 +44,8 @@ def into(task_id: int, template: str, drop: bool, partner: int | None = None) ->
     def script(s: Scene) -> list[KeyPose]:
         a, b = s.pos("block"), s.pos("bin")
         floor = b[2] - s.half("bin")[2] + WALL
-        z = (floor + s.half("block")[2] + 0.1) if drop else (floor + s.half("block")[2] + 0.006)
+        rim = b[2] + s.half("bin")[2]
+        z = (floor + s.half("block")[2] + 0.1) if drop else (rim + s.half("block")[2] - 0.018)
         hi = max(a[2], z, b[2] + s.half("bin")[2] + s.half("block")[2] + 0.02)
         return [KeyPose(0.3, [b[0], b[1], hi], 0.0), KeyPose(0.42, [b[0], b[1], z], 0.0),
                 KeyPose(0.72, [b[0], b[1], z], 1.0), KeyPose(0.88, [b[0], b[1], max(z, hi) + 0.04], 1.0)]
@@ -106,21 +107,21 @@ def take_out(task_id: int, template: str, partner: int | None = None) -> TaskSpe
         rim = b[2] + s.half("bin")[2]
         up = a + [0, 0, rim - a[2] + s.half("block")[2] + 0.03]
         spot = np.array([b[0], b[1] + s.half("bin")[1] + s.half("block")[1] + 0.05, s.half("block")[2] + 0.004])
-        return [KeyPose(0.2, a, 1.0), KeyPose(0.3, a, 0.0), KeyPose(0.48, up, 0.0),
-                KeyPose(0.58, [spot[0], spot[1], up[2]], 0.0), KeyPose(0.66, spot, 0.0), KeyPose(0.84, spot, 1.0),
-                KeyPose(0.95, spot + [0, 0, 0.06], 1.0)]
+        out = [spot[0], spot[1], up[2]]
+        return [KeyPose(0.18, a, 0.75), KeyPose(0.42, a, 0.0), KeyPose(0.56, up, 0.0), KeyPose(0.72, out, 0.0)]
 
     def success(r, s: Scene) -> bool:
         b = r.positions("bin")[-1]
         a = r.positions("block")[-1]
         outside = np.any(np.abs(a[:2] - b[:2]) > s.half("bin")[:2] + s.half("block")[:2] * 0.5)
-        return bool(inside(r, s, "block", "bin", 0) and P.ever_held(r, "block") and not P.held_at_end(r, "block")
-                    and outside and on_table(r, s, "block") and np.linalg.norm(P.displacement(r, "bin")) < 0.03)
+        above = a[2] - s.half("block")[2] > rim_z(r, s, "bin") + 0.01
+        return bool(inside(r, s, "block", "bin", 0) and P.held_at_end(r, "block") and above
+                    and outside and np.linalg.norm(P.displacement(r, "bin")) < 0.03)
 
     return TaskSpec(
-        task_id, template, "containers", (BIN, BLOCK), IN_BIN, Start("block", (0, 0, 0.11), 1.0), script, success,
-        "the block, inside the bin at the start, is grasped, lifted out and set down: it ends released, upright on the "
-        "table outside the bin; the bin stays put (< 3 cm)", partner=partner,
+        task_id, template, "containers", (BIN, BLOCK), IN_BIN, Start("block", (0, 0, 0.11), 0.75), script, success,
+        "the block, inside the bin at the start, is grasped and lifted out: at the end it is held above the rim (> 1 cm) "
+        "with its centre beyond the bin's side; the bin stays put (< 3 cm)", partner=partner,
     )
 
 
@@ -189,9 +190,9 @@ def show(task_id: int, template: str, full: bool, partner: int | None = None) ->
 
 
 # --- covering / uncovering a cube with an upturned cup (6, 171) -----------------------------------
-COVER = open_box("cover", (0.06, 0.06), 0.06, wall=WALL, floor=WALL, rgba=(0.55, 0.35, 0.7, 1.0), mass=0.2,
+COVER = open_box("cover", (0.05, 0.05), 0.06, wall=WALL, floor=WALL, rgba=(0.55, 0.35, 0.7, 1.0), mass=0.2,
                  upside_down=True)
-TOKEN = ObjectSpec("token", "box", (0.035, 0.035, 0.035), (0.95, 0.85, 0.15, 1.0), mass=0.1, friction=0.8)
+TOKEN = ObjectSpec("token", "box", (0.03, 0.03, 0.03), (0.95, 0.85, 0.15, 1.0), mass=0.1, friction=0.8)
 COVER_APART = {
     "token": Placement(x=(0.47, 0.55), y=(-0.12, -0.04)),
     "cover": Placement(x=(-0.02, 0.02), y=(0.17, 0.2), relative_to="token", lift=0.06),
@@ -216,9 +217,9 @@ def cover(task_id: int, template: str, uncover: bool, partner: int | None = None
         if uncover:
             up = s.hand_start + [0, 0, 0.07]
             spot = np.array([t[0], t[1] + 0.16 * (1 if t[1] < 0 else -1), s.hand_start[2]])
-            return [KeyPose(0.25, up, 0.0), KeyPose(0.45, [spot[0], spot[1], up[2]], 0.0),
-                    KeyPose(0.55, spot + [0, 0, 0.004], 0.0), KeyPose(0.8, spot + [0, 0, 0.004], 1.0),
-                    KeyPose(0.92, spot + [0, 0, 0.06], 1.0)]
+            return [KeyPose(0.2, up, 0.0), KeyPose(0.38, [spot[0], spot[1], up[2]], 0.0),
+                    KeyPose(0.48, spot + [0, 0, 0.004], 0.0), KeyPose(0.74, spot + [0, 0, 0.004], 1.0),
+                    KeyPose(0.86, spot + [0, 0, 0.06], 1.0)]
         down = np.array([t[0], t[1], s.half("cover")[2] + 0.004]) + COVER_GRIP
         return [KeyPose(0.32, [t[0], t[1], s.hand_start[2]], 0.0), KeyPose(0.45, down, 0.0),
                 KeyPose(0.75, down, 1.0), KeyPose(0.9, down + [0, 0, 0.06], 1.0)]

@@ -1,0 +1,36 @@
+"""`c2r eval`: success rate of a trained policy on a task's held-out scenes."""
+from __future__ import annotations
+
+import json
+
+
+def register(sub) -> None:
+    p = sub.add_parser("eval", help="success rate of a trained policy")
+    p.add_argument("--policy", required=True, help="run directory of `c2r train single`")
+    p.add_argument("--task", default=None, help="task id (default: the one it was trained on)")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--checkpoint", choices=["best", "last"], default="best")
+    p.add_argument("--no-cem", action="store_true")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_eval)
+
+
+def cmd_eval(args) -> int:
+    from ..envs.pool import EpisodePool
+    from ..learn.single_task import InitialScenes, evaluate_policy, load_policy
+    from ..tasks.registry import get_task
+
+    learner, ckpt = load_policy(args.policy, args.checkpoint)
+    task = get_task(args.task if args.task is not None else ckpt["task"]).id
+    scenes = InitialScenes(task)
+    with EpisodePool(workers=args.workers, render_every=0, goal_only=learner.config.goal_only) as pool:
+        res = evaluate_policy(learner, task, args.episodes, pool, scenes, use_cem=not args.no_cem)
+    scenes.close()
+    res = {"task": task, "policy": str(args.policy), "checkpoint": args.checkpoint, **res}
+    if args.json:
+        print(json.dumps(res))
+    else:
+        print(f"task {task}: success {res['success_rate']:.2f} over {res['episodes']} episodes "
+              f"({res['blowups']} physics blow-ups)")
+    return 0

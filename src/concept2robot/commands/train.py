@@ -1,0 +1,51 @@
+"""`c2r train single`: stage 1, one task with DDPG + CEM from a video, image or success reward."""
+from __future__ import annotations
+
+import json
+
+
+def register(sub) -> None:
+    p = sub.add_parser("train", help="train policies (stage 1: single)")
+    tsub = p.add_subparsers(dest="train_command", metavar="SUBCOMMAND")
+    s = tsub.add_parser("single", help="one task, contextual bandit with DDPG + CEM")
+    s.add_argument("--task", required=True)
+    s.add_argument("--reward", choices=["video", "image", "success"], default="video")
+    s.add_argument("--classifier", default=None, help="classifier checkpoint for the video / image reward")
+    s.add_argument("--reward-transform", choices=["prob", "sigmoid"], default="prob")
+    s.add_argument("--goal-only", action="store_true", help="H1 ablation: goal only, no forces")
+    s.add_argument("--no-cem", action="store_true", help="act with the actor alone (ablation)")
+    s.add_argument("--episodes", type=int, default=2000)
+    s.add_argument("--warmup", type=int, default=200, help="random-action episodes before learning")
+    s.add_argument("--noise-decay", type=int, default=2000, help="episodes over which exploration noise decays")
+    s.add_argument("--eval-every", type=int, default=250)
+    s.add_argument("--eval-episodes", type=int, default=20)
+    s.add_argument("--vision", choices=["compact", "resnet18"], default="compact")
+    s.add_argument("--workers", type=int, default=2)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--device", default="cpu")
+    s.add_argument("--out", required=True, help="run directory (checkpoints, logs); an existing run resumes")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_single)
+    p.set_defaults(func=lambda a: (p.print_help(), 0)[1])
+
+
+def cmd_single(args) -> int:
+    from ..learn.ddpg import DDPGConfig
+    from ..learn.single_task import SingleTaskConfig, train_single
+    from ..tasks.registry import get_task
+
+    task = get_task(args.task).id
+    cfg = SingleTaskConfig(
+        task=task, reward=args.reward, classifier=args.classifier, reward_transform=args.reward_transform,
+        episodes=args.episodes, seed=args.seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+        checkpoint_every=args.eval_every, workers=args.workers, use_cem=not args.no_cem, goal_only=args.goal_only,
+        ddpg=DDPGConfig(warmup_episodes=args.warmup, noise_decay_episodes=args.noise_decay,
+                        vision=args.vision, seed=args.seed, device=args.device),
+    )
+    summary = train_single(cfg, args.out, progress=not args.json)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"task {task}: final success {summary['final_success']}, best {summary['best_success']} "
+              f"after {summary['episodes']} episodes -> {args.out}")
+    return 0

@@ -1,0 +1,255 @@
+"""Stage 1: one policy per task, trained as a contextual bandit with DDPG + CEM.
+
+One loop, in this order, each iteration:
+  1. draw ``rollout_batch`` reset seeds (a deterministic function of the run seed and the
+     episode index), render their initial images here, and let the learner act (random warm-up,
+     then actor + CEM + scheduled noise);
+  2. execute the actions in the worker pool (each worker resets the same seed: same scene);
+  3. score the episodes with the reward model (video classifier, image classifier or the success
+     predicate), store them in the replay buffer (uint8 images), and take one gradient step per
+     episode once the buffer holds a batch;
+  4. every ``eval_every`` episodes, evaluate the deterministic policy on fixed held-out seeds
+     (success predicate), keep the best checkpoint, and write the last checkpoint + replay buffer
+     so an interrupted run resumes exactly where it stopped.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .ddpg import DDPGCEM, DDPGConfig
+
+EVAL_SEED_BASE = 1_000_000  # evaluation scenes never overlap training scenes
+
+
+@dataclass
+class SingleTaskConfig:
+    task: int = 93
+    reward: str = "video"  # "video", "image" or "success"
+    classifier: str | None = None  # checkpoint for the video / image reward
+    reward_transform: str = "prob"  # "prob" or "sigmoid" (the reference's sigmoid(174 p - 2))
+    episodes: int = 2000
+    seed: int = 0
+    rollout_batch: int = 8
+    updates_per_episode: float = 1.0
+    eval_every: int = 250
+    eval_episodes: int = 20
+    checkpoint_every: int = 250
+    workers: int = 2
+    render_every: int = 3  # frames for the video reward: initial + every 3rd step (18)
+    use_cem: bool = True
+    goal_only: bool = False  # H1: goal only, forces fixed at zero
+    replay_max_bytes: int = 2 * 1024**3
+    ddpg: DDPGConfig = field(default_factory=lambda: DDPGConfig(warmup_episodes=200, noise_decay_episodes=2000))
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["ddpg"] = self.ddpg.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "SingleTaskConfig":
+        d = dict(d)
+        d["ddpg"] = DDPGConfig.from_dict(d.get("ddpg", {}))
+        return cls(**d)
+
+
+def train_seed(run_seed: int, episode: int) -> int:
+    return int(np.random.default_rng([run_seed, episode, 17]).integers(0, EVAL_SEED_BASE))
+
+
+def make_reward_model(cfg: SingleTaskConfig):
+    """None means the success predicate (read from the record); else a RewardModel."""
+    if cfg.reward == "success":
+        return None
+    if cfg.reward in ("video", "image"):
+        if not cfg.classifier:
+            raise ValueError(f"--reward {cfg.reward} needs --classifier CKPT (train one with `c2r classifier train`)")
+        from ..rewards.reward import make_reward
+
+        return make_reward(cfg.reward, ckpt=cfg.classifier, transform=cfg.reward_transform)
+    raise ValueError(f"unknown reward {cfg.reward!r}; use video, image or success")
+
+
+class InitialScenes:
+    """Renders the initial image of (task, seed) in this process, as the workers will see it."""
+
+    def __init__(self, task: int):
+        from ..sim.world import World
+        from ..tasks.registry import get_task
+        from ..tasks.runtime import TaskInstance
+
+        self.world = World()
+        self.instance = TaskInstance(get_task(task), self.world)
+
+    def images(self, seeds: list[int]) -> np.ndarray:
+        out = []
+        for s in seeds:
+            self.instance.reset(s)
+            out.append(self.world.render())
+        return np.stack(out)
+
+    def close(self) -> None:
+        self.world.close()
+
+
+def evaluate_policy(learner: DDPGCEM, task: int, episodes: int, pool, scenes: InitialScenes,
+                    use_cem: bool = True, reward_model=None, seed_base: int = EVAL_SEED_BASE) -> dict:
+    """Success rate (and mean reward) of the deterministic policy on fixed held-out seeds."""
+    from ..envs.bandit import score_records
+    from ..envs.pool import Job
+    from ..tasks.registry import get_task
+
+    instruction = get_task(task).template
+    seeds = [seed_base + i for i in range(episodes)]
+    successes, rewards, failures = [], [], 0
+    for start in range(0, episodes, 16):
+        chunk = seeds[start:start + 16]
+        images = scenes.images(chunk)
+        actions = learner.act(images, [instruction] * len(chunk), explore=False, use_cem=use_cem)
+        results = pool.run([Job(task, s, a, keep_frames=reward_model is not None) for s, a in zip(chunk, actions)])
+        records = [r.record for r in results]
+        successes += [r.success for r in results]
+        failures += sum(r.record.failed for r in results)
+        rewards += list(score_records(reward_model, records))
+    return {"success_rate": float(np.mean(successes)), "reward_mean": float(np.mean(rewards)),
+            "episodes": episodes, "blowups": failures}
+
+
+def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool = True) -> dict:
+    import torch
+    from torch.utils.tensorboard import SummaryWriter
+    from tqdm import tqdm
+
+    from ..envs.bandit import score_records
+    from ..envs.pool import EpisodePool, Job
+    from ..tasks.registry import get_task
+    from .replay import ReplayBuffer
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    spec = get_task(cfg.task)
+    cfg.ddpg.goal_only = cfg.goal_only
+    cfg.ddpg.use_cem = cfg.use_cem
+    cfg_path = out / "config.json"
+    last_path, best_path, replay_path = out / "last.pt", out / "best.pt", out / "replay.npz"
+    if cfg_path.exists():
+        saved = json.loads(cfg_path.read_text())
+        mine = cfg.to_dict()
+        diff = {k for k in mine if k not in ("episodes", "workers") and saved.get(k) != mine[k]}
+        if diff:
+            raise ValueError(f"{out} holds a run with a different config ({sorted(diff)}); use another --out "
+                             "or the same options to resume it")
+    cfg_path.write_text(json.dumps(cfg.to_dict(), indent=1))
+
+    reward_model = make_reward_model(cfg)
+    learner = DDPGCEM(cfg.ddpg)
+    replay = ReplayBuffer(capacity=cfg.ddpg.replay_capacity, max_bytes=cfg.replay_max_bytes,
+                          action_dim=learner.trajectory.action_dim, instructions=[spec.template])
+    state = {"episode": 0, "best_success": -1.0, "curve": [], "cpu_seconds": 0.0}
+    if last_path.exists():
+        ckpt = torch.load(last_path, map_location="cpu", weights_only=False)
+        learner.load_state_dict(ckpt["learner"])
+        state = ckpt["state"]
+        if replay_path.exists():
+            replay = ReplayBuffer.load(replay_path)
+        print(f"resuming {out} at episode {state['episode']}")
+    update_rng = np.random.default_rng([cfg.seed, state["episode"], 5])
+    tb = SummaryWriter(str(out / "tb"))
+    scenes = InitialScenes(cfg.task)
+    bar = tqdm(total=cfg.episodes, initial=state["episode"], unit="ep", desc=f"task {cfg.task} ({cfg.reward})",
+               disable=not progress)
+    t_cpu0 = time.process_time()
+    t_wall0 = time.perf_counter()
+    updates_owed = 0.0
+    last_losses: dict = {}
+
+    def save(path: Path) -> None:
+        tmp = path.with_suffix(".tmp")
+        torch.save({"learner": learner.state_dict(), "state": state, "config": cfg.to_dict(),
+                    "task": cfg.task, "instruction": spec.template}, tmp)
+        os.replace(tmp, path)
+
+    with EpisodePool(workers=cfg.workers, render_every=cfg.render_every if reward_model is not None else 0,
+                     goal_only=cfg.ddpg.goal_only) as pool:
+        while state["episode"] < cfg.episodes:
+            n = min(cfg.rollout_batch, cfg.episodes - state["episode"])
+            seeds = [train_seed(cfg.seed, state["episode"] + i) for i in range(n)]
+            images = scenes.images(seeds)
+            actions = learner.act(images, [spec.template] * n, explore=True)
+            results = pool.run([Job(cfg.task, s, a, keep_frames=reward_model is not None)
+                                for s, a in zip(seeds, actions)])
+            records = [r.record for r in results]
+            rewards = score_records(reward_model, records)
+            successes = np.array([r.success for r in results])
+            finite = np.isfinite(rewards)
+            if finite.any():
+                replay.add_batch(images[finite], [spec.template] * int(finite.sum()), actions[finite],
+                                 rewards[finite], successes[finite])
+            state["episode"] += n
+            bar.update(n)
+            ep = state["episode"]
+            tb.add_scalar("train/reward", float(np.mean(rewards[finite])) if finite.any() else 0.0, ep)
+            tb.add_scalar("train/success", float(successes.mean()), ep)
+            tb.add_scalar("train/noise_sigma", learner.noise_sigma(), ep)
+            if len(replay) >= cfg.ddpg.batch_size and not learner.in_warmup:
+                updates_owed += n * cfg.updates_per_episode
+                while updates_owed >= 1:
+                    last_losses = learner.update(replay.sample(cfg.ddpg.batch_size, update_rng))
+                    updates_owed -= 1
+                for k, v in last_losses.items():
+                    tb.add_scalar(f"loss/{k}", v, ep)
+            if ep % cfg.eval_every < n or ep >= cfg.episodes:
+                ev = evaluate_policy(learner, cfg.task, cfg.eval_episodes, pool, scenes, cfg.use_cem, reward_model)
+                state["cpu_seconds"] += time.process_time() - t_cpu0
+                t_cpu0 = time.process_time()
+                ev.update(episode=ep, wall_s=time.perf_counter() - t_wall0)
+                state["curve"].append(ev)
+                tb.add_scalar("eval/success", ev["success_rate"], ep)
+                tb.add_scalar("eval/reward", ev["reward_mean"], ep)
+                with open(out / "metrics.jsonl", "a") as fh:
+                    fh.write(json.dumps(ev) + "\n")
+                bar.set_postfix(success=f"{ev['success_rate']:.2f}", reward=f"{ev['reward_mean']:.2f}")
+                if ev["success_rate"] > state["best_success"]:
+                    state["best_success"] = ev["success_rate"]
+                    save(best_path)
+            if ep % cfg.checkpoint_every < n or ep >= cfg.episodes:
+                save(last_path)
+                replay.save(replay_path)
+    bar.close()
+    tb.close()
+    scenes.close()
+    state["cpu_seconds"] += time.process_time() - t_cpu0
+    save(last_path)
+    summary = {"task": cfg.task, "reward": cfg.reward, "episodes": state["episode"],
+               "final_success": state["curve"][-1]["success_rate"] if state["curve"] else None,
+               "best_success": state["best_success"], "curve": state["curve"],
+               "main_process_cpu_hours": state["cpu_seconds"] / 3600}
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+def load_policy(run: str | os.PathLike, which: str = "best") -> tuple[DDPGCEM, dict]:
+    """A trained learner from a run directory (``best`` or ``last`` checkpoint)."""
+    import torch
+
+    run = Path(run)
+    path = run / f"{which}.pt"
+    if not path.exists():
+        alt = run / "last.pt"
+        if which == "best" and alt.exists():
+            path = alt
+        else:
+            raise FileNotFoundError(f"no checkpoint {path}: train one with `c2r train single --out {run}`")
+    ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    if "learner" not in ckpt or "config" not in ckpt:
+        raise ValueError(f"{path} is not a concept2robot policy checkpoint (missing learner/config)")
+    cfg = SingleTaskConfig.from_dict(ckpt["config"])
+    learner = DDPGCEM(cfg.ddpg)
+    learner.load_state_dict(ckpt["learner"])
+    return learner, ckpt

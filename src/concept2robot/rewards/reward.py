@@ -1,0 +1,179 @@
+"""Reward models: one protocol, scored in batches over episode records.
+
+The learner only ever sees ``RewardModel.score(records) -> (N,) float array``. Three kinds:
+
+* :class:`VideoClassifierReward`: the paper's reward, the classifier's belief that the robot's
+  video shows the task's Sth-Sth class. ``transform="prob"`` gives the softmax probability
+  p in [0, 1]; ``"sigmoid"`` the reference's ``sigmoid(174 p - 2)`` (0.27 at chance, ~1 at p = 1),
+  which rewards small gains over chance more steeply.
+* :class:`ImageClassifierReward`: the same from the first and last frame only (ablation H2).
+* :class:`SuccessReward`: the handcrafted baseline from a task's success predicate.
+
+Failed episodes (left the table, arm collided: ``record.failed``) get ``failed_reward`` (-0.1 as
+in the reference) without being scored, so a crash can never look like success.
+
+The task's class index is ``record.task_id``: tasks use label-file ids, and the classifier has
+one output per label-file id, checked against the shipped label set when the reward is built.
+"""
+from __future__ import annotations
+
+import os
+from typing import Callable, Protocol, Sequence, runtime_checkable
+
+import numpy as np
+import torch
+
+from concept2robot.demos.sthsth import LabelSet, clip_from_frames, load_labels
+from concept2robot.rewards.training import load_classifier
+from concept2robot.sim.record import EpisodeRecord
+
+__all__ = [
+    "FAILED_REWARD",
+    "RewardModel",
+    "VideoClassifierReward",
+    "ImageClassifierReward",
+    "SuccessReward",
+    "make_reward",
+    "REWARD_KINDS",
+]
+
+FAILED_REWARD = -0.1
+
+
+@runtime_checkable
+class RewardModel(Protocol):
+    """Anything that scores a batch of episodes; one float per record."""
+
+    def score(self, records: Sequence[EpisodeRecord]) -> np.ndarray: ...
+
+
+class VideoClassifierReward:
+    """Reward = the video classifier's score of the task's class on the episode's frames.
+
+    Frames go through exactly the evaluation preprocessing stored in the checkpoint (uniform
+    temporal sampling to the clip length, short-side resize, centre crop, normalisation).
+    """
+
+    kind = "video"
+
+    def __init__(
+        self,
+        ckpt: str | os.PathLike,
+        transform: str = "prob",
+        device: str | torch.device = "cpu",
+        batch_size: int = 16,
+        failed_reward: float = FAILED_REWARD,
+        labels: LabelSet | None = None,
+    ):
+        if transform not in ("prob", "sigmoid"):
+            raise ValueError(f"transform must be 'prob' or 'sigmoid', got {transform!r}")
+        self.ckpt = str(ckpt)
+        self.transform = transform
+        self.device = torch.device(device)
+        self.batch_size = max(1, int(batch_size))
+        self.failed_reward = float(failed_reward)
+        self.labels = labels if labels is not None else load_labels()
+        self.model, self.clip = load_classifier(
+            ckpt, self.device, num_classes=len(self.labels), labels=self.labels, kind=self.kind
+        )
+        self.num_classes = len(self.labels)
+
+    def class_index(self, task_id: int) -> int:
+        """The classifier output that scores a task: its label-file id."""
+        tid = int(task_id)
+        if not 0 <= tid < self.num_classes:
+            raise ValueError(f"task id {task_id} is not a class of the classifier (0..{self.num_classes - 1})")
+        return tid
+
+    @torch.no_grad()
+    def probabilities(self, frames: Sequence[np.ndarray]) -> np.ndarray:
+        """(N, num_classes) softmax probabilities for N videos, each (K, H, W, 3) uint8."""
+        out = np.zeros((len(frames), self.num_classes), dtype=np.float32)
+        for start in range(0, len(frames), self.batch_size):
+            chunk = frames[start : start + self.batch_size]
+            clips = []
+            for f in chunk:
+                f = np.asarray(f)
+                if f.ndim != 4 or f.shape[0] == 0:
+                    raise ValueError(f"episode video must be (K>0, H, W, 3), got shape {f.shape}")
+                clips.append(clip_from_frames(f, self.clip, augment=False))
+            x = torch.stack(clips).to(self.device)
+            out[start : start + len(chunk)] = torch.softmax(self.model(x).float(), dim=1).cpu().numpy()
+        return out
+
+    def _transform(self, p: np.ndarray) -> np.ndarray:
+        if self.transform == "prob":
+            return p
+        return 1.0 / (1.0 + np.exp(-(self.num_classes * p - 2.0)))
+
+    def score_videos(self, frames: Sequence[np.ndarray], task_ids: Sequence[int]) -> np.ndarray:
+        """Rewards for raw videos (no failure handling): one per (video, task id) pair."""
+        if len(frames) != len(task_ids):
+            raise ValueError(f"{len(frames)} videos but {len(task_ids)} task ids")
+        idx = np.array([self.class_index(t) for t in task_ids], dtype=int)
+        if len(idx) == 0:
+            return np.zeros(0, dtype=np.float32)
+        probs = self.probabilities(frames)
+        return self._transform(probs[np.arange(len(idx)), idx]).astype(np.float32)
+
+    def score(self, records: Sequence[EpisodeRecord]) -> np.ndarray:
+        """One reward per record; failed episodes get ``failed_reward`` and are not scored."""
+        rewards = np.full(len(records), self.failed_reward, dtype=np.float32)
+        ok = [i for i, r in enumerate(records) if not r.failed]
+        if ok:
+            rewards[ok] = self.score_videos([records[i].frames for i in ok], [records[i].task_id for i in ok])
+        return rewards
+
+
+class ImageClassifierReward(VideoClassifierReward):
+    """Reward from the first + last frame classifier (ablation H2); same interface and transforms."""
+
+    kind = "image"
+
+
+class SuccessReward:
+    """The handcrafted baseline: ``success`` if ``predicate(record)`` holds, else ``failure``.
+
+    The task framework passes the task's success predicate; failed episodes get ``failed_reward``.
+    """
+
+    def __init__(
+        self,
+        predicate: Callable[[EpisodeRecord], bool],
+        success: float = 1.0,
+        failure: float = 0.0,
+        failed_reward: float = FAILED_REWARD,
+    ):
+        if not callable(predicate):
+            raise TypeError("SuccessReward needs a callable record -> bool")
+        self.predicate = predicate
+        self.success, self.failure, self.failed_reward = float(success), float(failure), float(failed_reward)
+
+    def score(self, records: Sequence[EpisodeRecord]) -> np.ndarray:
+        return np.array(
+            [self.failed_reward if r.failed else (self.success if self.predicate(r) else self.failure) for r in records],
+            dtype=np.float32,
+        )
+
+
+REWARD_KINDS = ("video", "image", "success")
+
+
+def make_reward(
+    kind: str,
+    *,
+    ckpt: str | os.PathLike | None = None,
+    predicate: Callable[[EpisodeRecord], bool] | None = None,
+    **kwargs,
+) -> RewardModel:
+    """Build a reward by kind: "video" / "image" need ``ckpt``, "success" needs ``predicate``."""
+    if kind in ("video", "image"):
+        if ckpt is None:
+            raise ValueError(f"a {kind} classifier reward needs a checkpoint (ckpt=...)")
+        cls = VideoClassifierReward if kind == "video" else ImageClassifierReward
+        return cls(ckpt, **kwargs)
+    if kind == "success":
+        if predicate is None:
+            raise ValueError("a success reward needs the task's predicate (predicate=...)")
+        return SuccessReward(predicate, **kwargs)
+    raise ValueError(f"unknown reward kind {kind!r}; choose one of {REWARD_KINDS}")

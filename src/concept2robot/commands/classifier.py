@@ -3,7 +3,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
+
+
+def _jsonable(obj):
+    """Strict JSON: NaN / inf (e.g. the loss of an empty split) become null."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    return obj
 
 
 def _arch_choices() -> list[str]:
@@ -37,7 +49,7 @@ def _train(args: argparse.Namespace) -> int:
         num_threads=args.threads,
     )
     if args.json:
-        print(json.dumps(summary))
+        print(json.dumps(_jsonable(summary)))
     else:
         val = summary["val_top1"]
         print(
@@ -63,7 +75,7 @@ def _eval(args: argparse.Namespace) -> int:
         confusion_png=args.confusion if args.confusion else True,
     )
     if args.json:
-        print(json.dumps(result))
+        print(json.dumps(_jsonable(result)))
         return 0
     print(f"{result['arch']} on {result['split']}: {result['clips']} clips ({result['skipped']} skipped)")
     print(f"top-1 {result['top1']:.3f}  top-5 {result['top5']:.3f}  loss {result['loss']:.3f}")

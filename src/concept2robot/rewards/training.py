@@ -439,8 +439,8 @@ def _confusion_png(path: Path, true: list[int], pred: list[int], labels: LabelSe
     for t, p in zip(true, pred):
         m[pos[t], pos[p]] += 1
     n = len(present)
-    side = min(24.0, 3.0 + 0.35 * n)
-    fig = Figure(figsize=(side + 2, side))
+    side = min(24.0, 4.0 + 0.3 * n)
+    fig = Figure(figsize=(side + 3, side + 2))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     rows = m.sum(axis=1, keepdims=True)
@@ -448,7 +448,7 @@ def _confusion_png(path: Path, true: list[int], pred: list[int], labels: LabelSe
     im = ax.imshow(norm, cmap="Blues", vmin=0, vmax=1)
     fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label="fraction of true class")
     if n <= 40:
-        names = [f"{c}: {labels.template(c)[:32]}" for c in present]
+        names = [f"{c}: {labels.template(c)[:40]}" for c in present]
         ax.set_xticks(range(n), names, rotation=90, fontsize=7)
         ax.set_yticks(range(n), names, fontsize=7)
         if n <= 15:

@@ -199,12 +199,14 @@ def drawer_cabinet(name: str = "cabinet", outer: Vec = (0.16, 0.18, 0.1), wall: 
 
 def book(name: str = "book", cover: tuple[float, float] = (0.1, 0.14), thickness: float = 0.012,
          rgba=(0.55, 0.15, 0.15, 1.0), page_rgba=(0.95, 0.93, 0.85, 1.0), back_mass: float = 0.3,
-         leaf_mass: float = 0.1, joint_friction: float = 0.02, knob: float = 0.012) -> ObjectSpec:
+         leaf_mass: float = 0.1, joint_friction: float = 0.02, knob: float = 0.009,
+         knob_height: float = 0.024) -> ObjectSpec:
     """An open book lying flat: a back half (the base, at -x of the spine) and a front half (the leaf,
     at +x) on a hinge along the spine.
 
     Joint 0 is the hinge angle: 0 = open flat, pi - 0.05 = closed onto the back half. The leaf
-    carries a ball knob of radius ``knob`` on its outer edge (a finger pinch can turn it there).
+    carries a ball knob of radius ``knob`` on a post ``knob_height`` above its surface near its outer
+    edge (a finger pinch can turn the leaf by it); the knob keeps the closed book about 0.3 rad open.
     The base frame is at the spine, at mid-thickness; ``extents`` cover the open book.
     """
     cx, cy = cover
@@ -214,7 +216,8 @@ def book(name: str = "book", cover: tuple[float, float] = (0.1, 0.14), thickness
     leaf = [Box((cx, cy, thickness), (cx / 2, 0, z), rgba=rgba),
             Box((cx - 0.01, cy - 0.01, 0.002), (cx / 2, 0, z + thickness / 2 + 0.001), rgba=page_rgba)]
     links = [_link("back", base, back_mass, (cx, cy, thickness)),
-             _link("front", leaf, leaf_mass, (cx, cy, thickness), spheres=[(knob, (cx + knob * 0.8, 0, z), (0.9, 0.8, 0.2, 1.0))])]
+             _link("front", leaf + [Box((0.006, 0.006, knob_height), (cx - 0.008, 0, knob_height / 2), rgba=(0.9, 0.8, 0.2, 1.0))],
+                   leaf_mass, (cx, cy, thickness), spheres=[(knob, (cx - 0.008, 0, knob_height), (0.9, 0.8, 0.2, 1.0))])]
     joints = [f'<joint name="hinge" type="revolute"><parent link="back"/><child link="front"/>'
               f'<origin xyz="0 0 {thickness / 2:.6g}"/><axis xyz="0 -1 0"/>'
               f'<limit lower="0" upper="{math.pi - 0.05:.6g}" effort="10" velocity="10"/><dynamics damping="0.01"/></joint>']
@@ -223,10 +226,9 @@ def book(name: str = "book", cover: tuple[float, float] = (0.1, 0.14), thickness
                       urdf=write_urdf(name, text), extents=(2 * cx, cy, thickness), joint_friction=joint_friction)
 
 
-def book_knob(spec: ObjectSpec, angle: float) -> tuple[float, float, float]:
+def book_knob(spec: ObjectSpec, angle: float, knob_height: float = 0.024) -> tuple[float, float, float]:
     """Position of the knob's centre relative to the book's base frame at hinge angle ``angle``."""
     cx, _, t = spec.extents[0] / 2, spec.extents[1], spec.extents[2]
-    r = 0.012
-    x, z = cx + r * 0.8, -t / 2  # in the hinge frame (at the spine, on the top surface)
+    x, z = cx - 0.008, knob_height  # in the hinge frame (at the spine, on the top surface)
     c, s_ = math.cos(angle), math.sin(angle)
     return (x * c - z * s_, 0.0, t / 2 + x * s_ + z * c)

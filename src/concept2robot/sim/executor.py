@@ -20,12 +20,30 @@ from .geometry import axis_angle_to_matrix, matrix_to_axis_angle, quat_to_matrix
 from .record import EpisodeRecord
 from .world import TABLE_TOP_Z, World
 
-# Box that commanded positions are clipped into (m): in front of the robot, above the table.
-WORKSPACE = np.array([[0.15, 0.85], [-0.55, 0.55], [TABLE_TOP_Z + 0.012, 0.75]])
+# Commanded grasp-point positions are clipped into this box (m: in front of the robot, above the
+# table) and into the arm's reach: the wrist (21 cm above a downward-pointing grasp point) stays
+# within REACH of the shoulder, so the arm never straightens into its elbow singularity.
+WORKSPACE = np.array([[0.2, 0.8], [-0.5, 0.5], [TABLE_TOP_Z + 0.012, 0.65]])
+SHOULDER = np.array([0.0, 0.0, 0.333])
+WRIST_ABOVE_GRASP = 0.21
+REACH = 0.74
+
+
+def clip_to_workspace(points: np.ndarray) -> np.ndarray:
+    """Clip (N, 3) target positions into the workspace box and the arm's reach."""
+    p = np.clip(points, WORKSPACE[:, 0], WORKSPACE[:, 1])
+    wrist = p + [0.0, 0.0, WRIST_ABOVE_GRASP] - SHOULDER
+    dist = np.linalg.norm(wrist, axis=-1, keepdims=True)
+    scale = np.minimum(1.0, REACH / np.maximum(dist, 1e-9))
+    return SHOULDER + wrist * scale - [0.0, 0.0, WRIST_ABOVE_GRASP]
 # Box the reached hand position must stay in, else the episode fails ("left the workspace").
 SAFETY = np.array([[-0.1, 1.0], [-0.8, 0.8], [TABLE_TOP_Z - 0.03, 1.1]])
 MAX_OBJECT_SPEED = 6.0  # m/s: faster means the solver blew up
-MAX_JOINT_SPEED = 8.0  # rad/s
+MAX_JOINT_SPEED = 20.0  # rad/s: a solver explosion, not a fast motion (the Panda's limit is 2.6)
+# The hand's commanded motion is rate-limited, as a real arm controller would: a trajectory that
+# asks for more (e.g. white-noise forces) is followed at these speeds instead of whipping the arm.
+MAX_HAND_SPEED = 1.0  # m/s (the Panda's Cartesian limit is 1.7 m/s)
+MAX_HAND_TURN = 2.5  # rad/s
 
 
 def frame_schedule(steps: int, every: int) -> np.ndarray:
@@ -144,7 +162,7 @@ class Executor:
         grip0 = float(start_opening) if start_opening is not None else (
             w.gripper_opening() if isinstance(actor, RobotActor) else 1.0)
         start = np.concatenate([pos0, np.zeros(3), [grip0]])
-        targets_pos = np.clip(pos0 + plan[:, :3], WORKSPACE[:, 0], WORKSPACE[:, 1])
+        targets_pos = clip_to_workspace(pos0 + plan[:, :3])
         targets_grip = np.clip(grip0 + plan[:, 6], 0.0, 1.0)
         targets_rot = [axis_angle_to_matrix(plan[t, 3:6]) @ rot0 for t in range(T)]
 
@@ -182,20 +200,29 @@ class Executor:
         sub = w.config.substeps
         dt_ctrl = sub / 240.0
         prev_pos = pos0
+        rot_cmd = rot0
+        max_step = MAX_HAND_SPEED * dt_ctrl
+        max_turn = MAX_HAND_TURN * dt_ctrl
         for t in range(T):
             actor.set_opening(targets_grip[t])
-            vel_ff = (targets_pos[t] - prev_pos) / dt_ctrl
+            step = targets_pos[t] - prev_pos
+            dist = float(np.linalg.norm(step))
+            goal_pos = prev_pos + (step if dist <= max_step else step * (max_step / dist))
+            turn = matrix_to_axis_angle(targets_rot[t] @ rot_cmd.T)
+            angle = float(np.linalg.norm(turn))
+            rot_cmd = (axis_angle_to_matrix(turn if angle <= max_turn else turn * (max_turn / angle)) @ rot_cmd)
+            vel_ff = (goal_pos - prev_pos) / dt_ctrl
             for s in range(sub):
                 alpha = (s + 1) / sub
-                tp = prev_pos + alpha * (targets_pos[t] - prev_pos)
+                tp = prev_pos + alpha * (goal_pos - prev_pos)
                 t0 = time.perf_counter()
-                actor.drive(tp, targets_rot[t], vel_ff)
+                actor.drive(tp, rot_cmd, vel_ff)
                 t1 = time.perf_counter()
                 w.step()
                 t2 = time.perf_counter()
                 timing.control += t1 - t0
                 timing.physics += t2 - t1
-            prev_pos = targets_pos[t]
+            prev_pos = goal_pos
             if graspable:
                 actor.update_grasp(targets_grip[t])
             pos, quat = actor.pose()

@@ -14,7 +14,7 @@ from importlib import resources
 
 from .spec import TaskSpec
 
-FAMILY_MODULES = ["tabletop", "relations", "pushing", "containers"]
+FAMILY_MODULES = ["tabletop", "relations", "pushing", "containers", "articulated"]
 
 
 @lru_cache(maxsize=1)

@@ -1,0 +1,229 @@
+"""Classifiers, training / evaluation / resume, the CLI, and the rewards built on a trained checkpoint."""
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+import torch
+
+from concept2robot import cli
+from concept2robot.demos.sthsth import LabelSet, load_labels, write_synthetic_sthsth
+from concept2robot.demos.video_io import read_video
+from concept2robot.rewards.classifiers import ARCHS, DEFAULT_CLIPS, make_classifier, make_video_classifier
+from concept2robot.rewards.reward import (
+    ImageClassifierReward,
+    RewardModel,
+    SuccessReward,
+    VideoClassifierReward,
+    make_reward,
+)
+from concept2robot.rewards.training import (
+    CheckpointMismatchError,
+    evaluate_classifier,
+    load_classifier,
+    train_classifier,
+)
+from concept2robot.sim.record import EpisodeRecord
+
+CLASS_IDS = (93, 94, 45)
+FAST = dict(batch_size=8, seed=0, device="cpu", progress=False, num_threads=1)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(old)
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sthsth")
+    write_synthetic_sthsth(root, class_ids=CLASS_IDS, train_per_class=8, val_per_class=3, frames=16)
+    return root
+
+
+@pytest.fixture(scope="module")
+def trained(data, tmp_path_factory):
+    """The compact classifier at its default clip (16x64x64), trained for 6 epochs."""
+    ckpt = tmp_path_factory.mktemp("ckpt") / "compact.pt"
+    t0 = time.perf_counter()
+    summary = train_classifier(data, "compact", ckpt, epochs=6, **FAST)
+    summary["wall"] = time.perf_counter() - t0
+    print(f"\ncompact classifier: 6 epochs on 24 clips in {summary['wall']:.1f} s")
+    return ckpt, summary
+
+
+def _record(frames: np.ndarray, task_id: int, failed: bool = False) -> EpisodeRecord:
+    t = 49
+    return EpisodeRecord(
+        task_id=task_id, seed=0, action=np.zeros(7 + 7 * t), frames=frames, frame_steps=np.arange(len(frames)),
+        ee_start=np.zeros(7), ee_commanded=np.zeros((t, 7)), ee_reached=np.zeros((t, 7)), object_names=("box",),
+        object_poses=np.zeros((t + 1, 1, 7)), contact=np.zeros((t + 1, 1), bool), finger_contact=np.zeros((t + 1, 1), bool),
+        held=np.zeros((t + 1, 1), bool), ee_positions=np.zeros((t + 1, 3)), failed=failed,
+    )
+
+
+def _validation_videos(data):
+    entries = json.loads((data / "validation.json").read_text())
+    labels = load_labels()
+    return [(read_video(data / "videos" / f"{e['id']}.webm"), labels.id_of(e["template"])) for e in entries]
+
+
+# -- architectures ---------------------------------------------------------------------------------
+def test_every_arch_outputs_174_logits():
+    small = {"compact": (8, 32), "model3d": (4, 32), "r3d_18": (4, 32), "r2plus1d_18": (4, 32),
+             "image_resnet18": (2, 32), "image_compact": (2, 32)}
+    assert set(small) == set(ARCHS) == set(DEFAULT_CLIPS)
+    for arch, (t, s) in small.items():
+        model = make_classifier(arch).eval()
+        with torch.no_grad():
+            out = model(torch.randn(2, 3, t, s, s))
+        assert out.shape == (2, 174), arch
+    m3d = make_video_classifier("model3d")
+    convs = [m for m in m3d.modules() if isinstance(m, torch.nn.Conv3d)]
+    assert [c.out_channels for c in convs] == [32, 64, 128, 128, 128, 256, 256, 256, 512, 512, 512]
+    assert convs[0].kernel_size == (3, 5, 5) and sum(c.stride[1] == 2 for c in convs) == 5
+    with pytest.raises(ValueError, match="unknown classifier arch"):
+        make_video_classifier("image_compact")
+
+
+def test_image_classifier_reads_only_first_and_last_frame():
+    model = make_classifier("image_compact").eval()
+    x = torch.randn(1, 3, 6, 32, 32)
+    y = x.clone()
+    y[:, :, 1:-1] = torch.randn(1, 3, 4, 32, 32)
+    with torch.no_grad():
+        assert torch.allclose(model(x), model(y))
+        z = x.clone()
+        z[:, :, -1] += 1
+        assert not torch.allclose(model(x), model(z))
+
+
+# -- training / evaluation -------------------------------------------------------------------------
+def test_compact_classifier_learns_the_tiny_set(trained, data):
+    ckpt, summary = trained
+    assert summary["epochs"] == 6 and summary["val_top1"] >= 0.9, summary["history"]
+    result = evaluate_classifier(data, ckpt, "validation")
+    assert result["clips"] == 9 and result["top1"] >= 0.9 and result["top5"] >= result["top1"]
+    assert set(result["per_class"]) == {load_labels().template(c) for c in CLASS_IDS}
+    png = result["confusion_png"]
+    assert png and open(png, "rb").read(8) == b"\x89PNG\r\n\x1a\n"
+    assert list(ckpt.parent.glob("compact_tb/events.out.tfevents.*"))  # TensorBoard logs
+
+
+def test_checkpoint_resumes(trained, data):
+    ckpt, _ = trained
+    again = train_classifier(data, "compact", ckpt, epochs=6, **FAST)  # already done: no work
+    assert again["resumed_from"] == 6 and again["epochs"] == 6
+    more = train_classifier(data, "compact", ckpt, epochs=7, tensorboard=False, **FAST)
+    assert more["resumed_from"] == 6 and more["epochs"] == 7 and more["val_top1"] >= 0.9
+    with pytest.raises(CheckpointMismatchError, match="arch"):
+        train_classifier(data, "image_compact", ckpt, epochs=8, **FAST)
+
+
+def test_resumed_run_equals_uninterrupted_run(data, tmp_path):
+    small = dict(FAST, clip_len=4, size=32, tensorboard=False)
+    straight = tmp_path / "straight.pt"
+    train_classifier(data, "compact", straight, epochs=2, **small)
+    split = tmp_path / "split.pt"
+    train_classifier(data, "compact", split, epochs=1, **small)
+    # the second half through the CLI: `classifier train` resumes from --out
+    rc = cli.main(["classifier", "train", "--data", str(data), "--arch", "compact", "--out", str(split), "--epochs", "2",
+                   "--batch-size", "8", "--clip-len", "4", "--size", "32", "--threads", "1", "--no-tensorboard", "--json"])
+    assert rc == 0
+    a, b = torch.load(straight, weights_only=True), torch.load(split, weights_only=True)
+    assert a["epoch"] == b["epoch"] == 2
+    for key in a["model"]:
+        assert torch.equal(a["model"][key], b["model"][key]), key
+
+
+def test_cli_eval_json(trained, data, capsys):
+    ckpt, _ = trained
+    assert cli.main(["classifier", "eval", "--data", str(data), "--ckpt", str(ckpt), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert {"top1", "top5", "clips", "per_class"} <= set(result)
+    assert result["clips"] == 9 and result["top1"] >= 0.9
+
+
+def test_mismatched_checkpoint_gives_a_clear_error(trained, tmp_path):
+    ckpt, _ = trained
+    with pytest.raises(CheckpointMismatchError, match="arch mismatch.*'compact'.*'model3d'"):
+        load_classifier(ckpt, arch="model3d")
+    with pytest.raises(CheckpointMismatchError, match="number of classes"):
+        load_classifier(ckpt, num_classes=10)
+    swapped = list(load_labels().templates)
+    swapped[93], swapped[94] = swapped[94], swapped[93]
+    with pytest.raises(CheckpointMismatchError, match="label set.*id 93"):
+        load_classifier(ckpt, labels=LabelSet(tuple(swapped)))
+    with pytest.raises(CheckpointMismatchError, match="classifier kind"):
+        ImageClassifierReward(ckpt)
+    data = torch.load(ckpt, weights_only=True)
+    data["arch"] = "image_compact"
+    forged = tmp_path / "forged.pt"
+    torch.save(data, forged)
+    with pytest.raises(CheckpointMismatchError, match="weights"):
+        load_classifier(forged)
+    with pytest.raises(FileNotFoundError):
+        load_classifier(tmp_path / "nope.pt")
+    model, clip = load_classifier(ckpt, arch="compact", num_classes=174, labels=load_labels(), kind="video")
+    assert clip.clip_len == 16 and clip.size == 64 and not model.training
+
+
+# -- rewards ---------------------------------------------------------------------------------------
+def test_video_reward_prefers_the_matching_task(trained, data):
+    ckpt, _ = trained
+    reward = VideoClassifierReward(ckpt, batch_size=4)
+    assert isinstance(reward, RewardModel)
+    videos = _validation_videos(data)
+    matched = reward.score([_record(f, cid) for f, cid in videos])
+    wrong = {93: 94, 94: 93, 45: 93}
+    mismatched = reward.score([_record(f, wrong[cid]) for f, cid in videos])
+    assert matched.shape == (9,) and np.all((matched >= 0) & (matched <= 1))
+    assert np.all(matched > mismatched) and matched.mean() > 0.5
+    # failed episodes are not scored
+    mixed = reward.score([_record(videos[0][0], videos[0][1], failed=True), _record(videos[0][0], videos[0][1])])
+    assert mixed[0] == pytest.approx(-0.1) and mixed[1] == pytest.approx(matched[0], abs=1e-5)
+    sig = VideoClassifierReward(ckpt, transform="sigmoid").score([_record(f, cid) for f, cid in videos[:3]])
+    assert np.allclose(sig, 1 / (1 + np.exp(-(174 * matched[:3] - 2))), atol=1e-4)
+    # robot-like episodes: 50 frames at 160x120 are sampled down to the clip length
+    long = np.repeat(videos[0][0], 3, axis=0)[:50]
+    assert reward.score([_record(long, videos[0][1])]).shape == (1,)
+    with pytest.raises(ValueError, match="task id"):
+        reward.score([_record(videos[0][0], 174)])
+
+
+def test_reward_throughput_at_batch_16(trained, data):
+    ckpt, _ = trained
+    reward = VideoClassifierReward(ckpt, batch_size=16)
+    frames = np.repeat(_validation_videos(data)[0][0], 4, axis=0)[:50]  # a 50-frame episode
+    records = [_record(frames, 93) for _ in range(16)]
+    reward.score(records)
+    t0 = time.perf_counter()
+    reward.score(records)
+    rate = 16 / (time.perf_counter() - t0)
+    print(f"\nvideo reward: {rate:.0f} clips/s at batch 16 (50 frames 120x160, 1 thread)")
+    assert rate > 5
+
+
+def test_image_reward_and_success_reward(data, tmp_path):
+    ckpt = tmp_path / "image.pt"
+    train_classifier(data, "image_compact", ckpt, epochs=2, tensorboard=False, **FAST)
+    reward = make_reward("image", ckpt=ckpt)
+    assert isinstance(reward, ImageClassifierReward)
+    videos = _validation_videos(data)
+    scores = reward.score([_record(f, cid) for f, cid in videos[:4]] + [_record(videos[0][0], 93, failed=True)])
+    assert scores.shape == (5,) and scores[-1] == pytest.approx(-0.1) and np.all(scores[:4] >= 0)
+    with pytest.raises(CheckpointMismatchError, match="classifier kind"):
+        VideoClassifierReward(ckpt)
+    success = make_reward("success", predicate=lambda r: r.task_id == 93)
+    out = success.score([_record(videos[0][0], 93), _record(videos[0][0], 94), _record(videos[0][0], 93, failed=True)])
+    assert out.tolist() == pytest.approx([1.0, 0.0, -0.1])
+    assert isinstance(success, SuccessReward) and isinstance(success, RewardModel)
+    with pytest.raises(ValueError, match="unknown reward kind"):
+        make_reward("handcrafted")
+    with pytest.raises(ValueError, match="checkpoint"):
+        make_reward("video")

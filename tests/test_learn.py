@@ -1,0 +1,325 @@
+"""Stage-1 learning blocks: CEM, replay buffer, DDPG+CEM learner."""
+from __future__ import annotations
+
+import io
+import json
+import os
+
+import numpy as np
+import pytest
+import torch
+
+# One thread: the 2 cores are often shared with other processes, and oversubscribed OpenMP threads
+# slowed these tests 15x in measurements; C2R_TEST_THREADS overrides.
+torch.set_num_threads(int(os.environ.get("C2R_TEST_THREADS", "1")))
+
+from concept2robot.learn.cem import cem_search  # noqa: E402
+from concept2robot.learn.ddpg import DDPGCEM, DDPGConfig  # noqa: E402
+from concept2robot.learn.replay import ReplayBuffer  # noqa: E402
+from concept2robot.models.language import LanguageEncoder  # noqa: E402
+from concept2robot.trajectory import DOF, TrajectoryModel  # noqa: E402
+
+TM = TrajectoryModel()
+LOW, HIGH = TM.action_low_high()
+A = TM.action_dim
+I0 = "Pushing something from left to right"
+I1 = "Moving something closer to something"
+
+
+@pytest.fixture(scope="module")
+def enc() -> LanguageEncoder:
+    return LanguageEncoder(max_length=16)
+
+
+# --- CEM --------------------------------------------------------------------------------------------
+def _quadratic(opt: np.ndarray, half: np.ndarray):
+    def score(a: np.ndarray) -> np.ndarray:
+        return -(((a - opt) / half) ** 2).sum(-1)
+
+    return score
+
+
+def test_cem_improves_on_the_actor_action_and_gets_near_the_optimum():
+    lo, hi = LOW[:DOF].astype(np.float64), HIGH[:DOF].astype(np.float64)
+    half = (hi - lo) / 2
+    rng = np.random.default_rng(0)
+    opt = rng.uniform(-0.3, 0.3, DOF) * half
+    init = np.zeros(DOF)
+    score = _quadratic(opt, half)
+    best, s = cem_search(score, init, lo, hi, samples=64, elites=6, iterations=10, init_sigma=0.2, rng=np.random.default_rng(1))
+    assert s > score(init[None])[0]
+    assert s == pytest.approx(score(best[None])[0])
+    assert np.abs((best - opt) / half).max() < 0.05  # init was up to 0.3 away per dimension
+    assert s > -0.01
+
+
+def test_cem_defaults_strictly_improve_in_the_full_350d_action():
+    half = ((HIGH - LOW) / 2).astype(np.float64)
+    rng = np.random.default_rng(0)
+    opt = rng.uniform(-0.5, 0.5, A) * half
+    init = np.zeros(A)
+    score = _quadratic(opt, half)
+    best, s = cem_search(score, init, LOW, HIGH, rng=np.random.default_rng(2))
+    s0 = float(score(init[None])[0])
+    assert best.shape == (A,) and s > s0
+    assert np.all(best >= LOW) and np.all(best <= HIGH)
+
+
+def test_cem_batched_contexts_clip_and_keep_the_init():
+    lo, hi = -np.ones(3), np.ones(3)
+    opt = np.array([[0.5, -0.5, 0.2], [2.0, 2.0, -2.0]])  # the second optimum lies outside the bounds
+    seen = []
+
+    def score(c: np.ndarray) -> np.ndarray:
+        assert c.shape == (2, 32, 3)
+        seen.append(c.copy())
+        return -((c - opt[:, None]) ** 2).sum(-1)
+
+    best, s = cem_search(score, np.zeros((2, 3)), lo, hi, samples=32, elites=4, iterations=8, init_sigma=1.0, rng=np.random.default_rng(0))
+    assert best.shape == (2, 3) and s.shape == (2,)
+    assert all(np.all(c >= lo) and np.all(c <= hi) for c in seen)
+    np.testing.assert_allclose(best[0], opt[0], atol=0.05)
+    np.testing.assert_allclose(best[1], [1, 1, -1], atol=0.05)  # pinned at the bounds
+    # the init competes: if it is already optimal, it is returned exactly
+    b2, s2 = cem_search(lambda c: -(c**2).sum(-1), np.zeros(3), lo, hi, samples=16, elites=2, rng=np.random.default_rng(0))
+    assert s2 == 0.0 and np.all(b2 == 0)
+    # deterministic given the rng
+    b3, _ = cem_search(lambda c: -((c - 0.3) ** 2).sum(-1), np.zeros(3), lo, hi, rng=np.random.default_rng(5))
+    b4, _ = cem_search(lambda c: -((c - 0.3) ** 2).sum(-1), np.zeros(3), lo, hi, rng=np.random.default_rng(5))
+    assert np.array_equal(b3, b4)
+
+
+def test_cem_rejects_bad_arguments():
+    with pytest.raises(ValueError):
+        cem_search(lambda c: -c.sum(-1), np.array([np.nan, 0.0]), -np.ones(2), np.ones(2))
+    with pytest.raises(ValueError):
+        cem_search(lambda c: -c.sum(-1), np.zeros(2), -np.ones(2), np.ones(2), samples=4, elites=8)
+
+
+# --- replay -----------------------------------------------------------------------------------------
+SHAPE = (12, 16, 3)
+
+
+def _episode(k: int, rng: np.random.Generator, action_dim: int = 5):
+    return rng.integers(0, 256, SHAPE, dtype=np.uint8), rng.standard_normal(action_dim).astype(np.float32), float(k)
+
+
+def test_replay_stores_uint8_and_small_ints():
+    buf = ReplayBuffer(capacity=10, image_shape=SHAPE, action_dim=5)
+    rng = np.random.default_rng(0)
+    img, act, r = _episode(0, rng)
+    buf.add(img, I0, act, r, success=True)
+    buf.add(img, I1, act, 0.5)
+    buf.add(img, I0, act, 0.25)
+    assert buf._images.dtype == np.uint8 and buf._instr.dtype == np.int32 and buf._actions.dtype == np.float32
+    assert buf.vocab == [I0, I1] and buf._instr[:3].tolist() == [0, 1, 0]
+    assert buf.bytes_per_episode == 12 * 16 * 3 + 4 + 4 * 5 + 4 + 1
+    full = ReplayBuffer(capacity=50_000)
+    assert full.bytes_per_episode < 60_000  # ~2.9 GB for the reference's 50k episodes (not 12 GB)
+    b = buf.sample(6, np.random.default_rng(0))
+    assert b.images.shape == (6, *SHAPE) and b.images.dtype == np.uint8
+    assert b.actions.shape == (6, 5) and b.rewards.dtype == np.float32
+    assert b.instructions == [buf.vocab[i] for i in b.instruction_ids]
+    with pytest.raises(ValueError, match="uint8"):
+        buf.add(img.astype(np.float32) / 255, I0, act, r)
+    with pytest.raises(ValueError, match="empty"):
+        ReplayBuffer(capacity=2, image_shape=SHAPE, action_dim=5).sample(1, rng)
+
+
+def test_replay_fifo_bound_in_episodes_and_bytes():
+    rng = np.random.default_rng(0)
+    buf = ReplayBuffer(capacity=5, image_shape=SHAPE, action_dim=5)
+    for k in range(8):
+        buf.add(*_episode(k, rng)[:1], I0, *_episode(k, rng)[1:])
+    assert len(buf) == 5 and buf.total_added == 8
+    assert buf.all().rewards.tolist() == [3, 4, 5, 6, 7]  # the oldest three were dropped
+    per = ReplayBuffer(capacity=1, image_shape=SHAPE, action_dim=5).bytes_per_episode
+    byb = ReplayBuffer(capacity=None, max_bytes=int(3.5 * per), image_shape=SHAPE, action_dim=5)
+    assert byb.capacity == 3
+    for k in range(7):
+        img, act, r = _episode(k, rng)
+        byb.add(img, I1, act, r)
+    assert len(byb) == 3 and byb.nbytes <= 3.5 * per
+    assert byb.all().rewards.tolist() == [4, 5, 6]
+    with pytest.raises(ValueError, match="bound"):
+        ReplayBuffer(capacity=None, max_bytes=per - 1, image_shape=SHAPE, action_dim=5)
+
+
+def test_replay_save_load_round_trip_resumes_exactly(tmp_path):
+    rng = np.random.default_rng(0)
+    buf = ReplayBuffer(capacity=5, image_shape=SHAPE, action_dim=5)
+    for k in range(7):  # wrapped around
+        img, act, r = _episode(k, rng)
+        buf.add(img, [I0, I1][k % 2], act, r, success=k % 3 == 0)
+    path = tmp_path / "replay.npz"
+    buf.save(path)
+    back = ReplayBuffer.load(path)
+    assert back.capacity == 5 and back.vocab == buf.vocab and back.total_added == 7 and len(back) == 5
+    for x, y in zip(vars(buf.all()).values(), vars(back.all()).values()):
+        assert np.array_equal(np.asarray(x), np.asarray(y))
+    s1, s2 = buf.sample(8, np.random.default_rng(3)), back.sample(8, np.random.default_rng(3))
+    assert np.array_equal(s1.images, s2.images) and s1.instructions == s2.instructions
+    img, act, r = _episode(99, rng)
+    buf.add(img, I1, act, r)
+    back.add(img, I1, act, r)
+    assert np.array_equal(buf.all().rewards, back.all().rewards)
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_replay_rejects_non_finite_without_changing_anything():
+    rng = np.random.default_rng(0)
+    buf = ReplayBuffer(capacity=5, image_shape=SHAPE, action_dim=5)
+    img, act, _ = _episode(0, rng)
+    buf.add(img, I0, act, 0.1)
+    before = buf.all()
+    for bad_r in (np.nan, np.inf, -np.inf):
+        with pytest.raises(ValueError, match="non-finite reward"):
+            buf.add(img, I1, act, bad_r)
+    bad_a = act.copy()
+    bad_a[2] = np.nan
+    with pytest.raises(ValueError, match="non-finite action"):
+        buf.add_batch(np.stack([img, img]), ["Putting something behind something", I0], np.stack([act, bad_a]), [0.2, 0.3])
+    with pytest.raises(ValueError, match="empty"):
+        buf.add(img, "  ", act, 0.2)
+    assert len(buf) == 1 and buf.total_added == 1 and buf.vocab == [I0]  # no new instruction either
+    assert np.array_equal(buf.all().actions, before.actions)
+    assert np.isfinite(buf._actions[: len(buf)]).all()
+
+
+# --- DDPG + CEM -------------------------------------------------------------------------------------
+def _config(**kw) -> DDPGConfig:
+    base = dict(warmup_episodes=8, batch_size=16, cem_samples=16, cem_iterations=2, seed=0)
+    base.update(kw)
+    return DDPGConfig(**base)
+
+
+def test_config_json_round_trip(tmp_path):
+    cfg = _config(vision="resnet18", goal_only=True, actor_lr=3e-4)
+    cfg.save_json(tmp_path / "cfg.json")
+    assert DDPGConfig.load_json(tmp_path / "cfg.json") == cfg
+    assert json.loads((tmp_path / "cfg.json").read_text())["vision"] == "resnet18"
+    with pytest.raises(ValueError, match="unknown"):
+        DDPGConfig.from_dict({"learning_rate": 1.0})
+
+
+def test_device_is_honoured(enc):
+    if torch.cuda.is_available():
+        pytest.skip("CUDA present: the refusal path cannot be exercised")
+    with pytest.raises(ValueError, match="CUDA"):
+        DDPGCEM(_config(device="cuda"), enc)
+
+
+def test_act_warmup_noise_cem_and_bounds(enc):
+    learner = DDPGCEM(_config(noise_decay_episodes=100), enc)
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 256, (4, 24, 32, 3), dtype=np.uint8)
+    ins = [I0, I1, I0, I1]
+    a = learner.act(img, ins, explore=True)  # warm-up: random
+    assert a.shape == (4, A) and a.dtype == np.float32 and learner.episodes == 4
+    assert np.all(a >= LOW) and np.all(a <= HIGH) and np.abs(a[:, :DOF]).max() > 0.05
+    learner.act(img, ins, explore=True)
+    assert not learner.in_warmup and learner.noise_sigma() == pytest.approx(0.5)
+    assert learner.noise_sigma(8 + 100) == pytest.approx(0.1) and learner.noise_sigma(10**6) == pytest.approx(0.1)
+    greedy = learner.act(img, ins, explore=False, use_cem=False)
+    assert np.array_equal(greedy, learner.act(img, ins, explore=False, use_cem=False))  # deterministic
+    assert learner.episodes == 8  # evaluation does not count
+    noisy = learner.act(img, ins, explore=True, use_cem=False)
+    assert np.abs(noisy - greedy).mean() > 1.0 and np.all(noisy >= LOW) and np.all(noisy <= HIGH)
+    cem = learner.act(img, ins, explore=False, use_cem=True)
+    q_cem = learner.q_values(img, ins, cem)
+    q_actor = learner.q_values(img, ins, greedy)
+    assert np.all(q_cem >= q_actor - 1e-5)  # CEM never returns worse than the actor (by the critic)
+    assert np.all(cem >= LOW) and np.all(cem <= HIGH)
+
+
+def test_goal_only_learner_never_moves_the_forces(enc):
+    learner = DDPGCEM(_config(goal_only=True, warmup_episodes=2), enc)
+    img = np.zeros((2, 24, 32, 3), np.uint8)
+    for explore, cem in [(True, False), (True, True), (False, True)]:
+        a = learner.act(img, [I0, I1], explore=explore, use_cem=cem)
+        assert np.all(a[:, DOF:] == 0) and np.abs(a[:, :DOF]).max() > 0
+
+
+def _batches(n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        out.append(dict(
+            images=rng.integers(0, 256, (8, 24, 32, 3), dtype=np.uint8), instructions=[I0, I1] * 4,
+            actions=(rng.uniform(-1, 1, (8, A)) * HIGH).astype(np.float32), rewards=rng.random(8).astype(np.float32),
+        ))
+    return out
+
+
+def test_state_dict_resumes_exactly(enc):
+    """Checkpoint mid-run, restore into a learner built with another seed: identical continuation."""
+    batches = _batches(6, 0)
+    img, ins = batches[0]["images"][:2], [I0, I1]
+    a = DDPGCEM(_config(warmup_episodes=0), enc)
+    for b in batches[:3]:
+        a.update(b)
+        a.act(img, ins, explore=True)
+    buf = io.BytesIO()
+    torch.save(a.state_dict(), buf)
+    log_a = [(a.update(b), a.act(img, ins, explore=True, use_cem=True)) for b in batches[3:]]
+
+    b_ = DDPGCEM(_config(warmup_episodes=0, seed=123), enc)
+    buf.seek(0)
+    b_.load_state_dict(torch.load(buf, weights_only=True))
+    assert (b_.episodes, b_.critic_steps, b_.actor_steps) == (6, 3, 1)
+    log_b = [(b_.update(b), b_.act(img, ins, explore=True, use_cem=True)) for b in batches[3:]]
+    for (la, aa), (lb, ab) in zip(log_a, log_b):
+        assert la == lb
+        assert np.array_equal(aa, ab)
+    with pytest.raises(ValueError, match="goal_only"):
+        DDPGCEM(_config(goal_only=True), enc).load_state_dict(a.state_dict())
+
+
+def test_update_reports_losses_and_steps_the_actor_every_second_call(enc):
+    learner = DDPGCEM(_config(warmup_episodes=0), enc)
+    b = _batches(1, 1)[0]
+    out1, out2 = learner.update(b), learner.update(b)
+    assert set(out1) == {"critic_loss", "q_mean", "reward_mean"}
+    assert {"actor_loss", "actor_q"} <= set(out2)
+    assert learner.critic_steps == 2 and learner.actor_steps == 1
+    bad = dict(b, rewards=np.full(8, np.nan, np.float32))
+    with pytest.raises(ValueError, match="non-finite"):
+        learner.update(bad)
+
+
+def test_ddpg_cem_improves_reward_on_a_synthetic_contextual_bandit(enc):
+    """Two contexts (scene image + instruction) want opposite goal y; forces cost a little."""
+    rng = np.random.default_rng(0)
+    base = rng.integers(0, 256, (24, 32, 3), dtype=np.uint8)
+    images = np.stack([base, 255 - base])
+    instr = [I0, I1]
+    target = np.array([[0.4, -0.8], [0.4, 0.8]])  # goal (x, y) in units of the goal bound
+    env = np.repeat(TM.force_envelope()[:, None], DOF, axis=1).ravel()
+
+    def reward(a: np.ndarray, ctx: np.ndarray) -> np.ndarray:
+        g = a[:, :2] / TM.goal_bounds[:2]
+        return 1.0 - 0.5 * ((g - target[ctx]) ** 2).sum(1) - 0.1 * np.abs(a[:, DOF:] / env).mean(1)
+
+    cfg = _config(warmup_episodes=96, batch_size=32, actor_lr=1e-3, critic_lr=1e-3, noise_sigma_start=0.3,
+                  noise_sigma_end=0.1, noise_decay_episodes=300, cem_samples=32, cem_iterations=4)
+    learner = DDPGCEM(cfg, enc)
+    buf = ReplayBuffer(capacity=2000, image_shape=images.shape[1:], action_dim=A)
+    ctx = np.array([0, 1, 0, 1])
+    both = np.array([0, 1])
+
+    def evaluate(use_cem: bool) -> float:
+        return float(reward(learner.act(images, instr, explore=False, use_cem=use_cem), both).mean())
+
+    before = evaluate(False), evaluate(True)
+    iterations = 0
+    while iterations < 120:
+        a = learner.act(images[ctx], [instr[c] for c in ctx], explore=True)
+        buf.add_batch(images[ctx], [instr[c] for c in ctx], a, reward(a, ctx))
+        if not learner.in_warmup:
+            learner.update(buf.sample(cfg.batch_size, rng))
+            learner.update(buf.sample(cfg.batch_size, rng))
+            iterations += 1
+    after = evaluate(False), evaluate(True)
+    print(f"bandit mean reward before {before}, after {after} (optimum 1.0)")
+    assert after[0] > before[0] + 0.15 and after[1] > before[1] + 0.15
+    assert min(after) > 0.75

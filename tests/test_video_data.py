@@ -182,6 +182,13 @@ def test_corrupt_and_missing_videos_are_skipped_and_counted(root, tmp_path):
     assert seen == 7 and ds.skipped == 2
     assert set(ds.skipped_ids) == {corrupt_id, missing_id}
     assert ds[[s[0] for s in ds.samples].index(corrupt_id)] is None  # remembered, not re-decoded
+    # worker processes share the failure flags: counted once over two epochs of two workers
+    with pytest.warns(UserWarning, match="missing"):
+        ds = SthSthDataset(bad, "validation", 4, 32, True)
+    for _ in range(2):
+        loader = torch.utils.data.DataLoader(ds, batch_size=4, num_workers=2, collate_fn=collate_clips)
+        assert sum(len(b[1]) for b in loader if b is not None) == 7
+    assert ds.skipped == 2 and set(ds.skipped_ids) == {corrupt_id, missing_id}
 
 
 def test_never_flips_horizontally(tmp_path):

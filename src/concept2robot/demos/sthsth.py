@@ -28,7 +28,6 @@ import difflib
 import hashlib
 import importlib.resources
 import json
-import logging
 import multiprocessing
 import os
 import re
@@ -69,8 +68,6 @@ __all__ = [
     "find_video_dir",
     "write_synthetic_sthsth",
 ]
-
-log = logging.getLogger(__name__)
 
 LABELS_RESOURCE = "data/something-something-v2-labels.json"
 NUM_CLASSES = 174
@@ -453,6 +450,7 @@ class SthSthWriter:
             self.labels = labels or load_labels()
             _write_json_atomic(self.root / "labels.json", self.labels.to_json_dict())
         self._entries: dict[str, list[dict]] = {}
+        self._paths: dict[str, Path] = {}  # where each split is read from and written back to
         self._dirty: set[str] = set()
         self._pending = 0
         ids: list[int] = []
@@ -462,7 +460,9 @@ class SthSthWriter:
                 with open(path, encoding="utf-8") as fh:
                     self._entries[split] = list(json.load(fh))
             except FileNotFoundError:
+                path = self.root / f"{split}.json"
                 self._entries[split] = []
+            self._paths[split] = path
             ids += [int(e["id"]) for e in self._entries[split] if str(e["id"]).isdigit()]
         self._known = {str(e["id"]) for es in self._entries.values() for e in es}
         ids += [int(p.stem) for p in self.video_dir.glob(f"*{self.ext}") if p.stem.isdigit()]
@@ -539,7 +539,7 @@ class SthSthWriter:
     def flush(self) -> None:
         """Rewrite the changed split files (atomically)."""
         for split in sorted(self._dirty):
-            _write_json_atomic(self.root / f"{split}.json", self._entries[split])
+            _write_json_atomic(self._paths[split], self._entries[split])
         self._dirty.clear()
         self._pending = 0
 
@@ -561,8 +561,8 @@ class SthSthDataset(torch.utils.data.Dataset):
 
     Samples whose video is missing are dropped when the dataset is built; videos that fail to
     decode are skipped when first read (``__getitem__`` returns ``None``, :func:`collate_clips`
-    drops it). Both are logged with the file name and counted in :attr:`skipped`; the count is
-    shared with DataLoader worker processes (at most once per video per process).
+    drops it). Both raise a warning naming the file and are counted once in :attr:`skipped`, also
+    when DataLoader worker processes did the decoding (the failure flags live in shared memory).
 
     ``cache_dir`` stores each video's frames, already resized to the short side, as ``{id}.npz``
     under a folder named after the short side: decoding VP9 dominates the loading cost, and the
@@ -604,7 +604,6 @@ class SthSthDataset(torch.utils.data.Dataset):
             entries = json.load(fh)
         keep = None if self.classes is None else set(self.classes)
         self.samples: list[tuple[str, Path, int]] = []
-        self.skipped_ids: list[str] = []
         missing: list[str] = []
         for e in entries:
             if "template" not in e:
@@ -621,18 +620,25 @@ class SthSthDataset(torch.utils.data.Dataset):
                 break
         if missing:
             shown = ", ".join(missing[:5]) + (f" and {len(missing) - 5} more" if len(missing) > 5 else "")
-            msg = f"{self.split}: skipping {len(missing)} sample(s) whose video is missing: {shown}"
-            log.warning(msg)
-            warnings.warn(msg, stacklevel=2)
+            warnings.warn(f"{self.split}: skipping {len(missing)} sample(s) whose video is missing: {shown}", stacklevel=2)
         self.missing = len(missing)
-        self.skipped_ids += [Path(m).stem for m in missing]
-        self._failed = multiprocessing.Value("i", 0)
-        self._bad: set[str] = set()
+        self._missing_ids = [Path(m).stem for m in missing]
+        # one shared byte per sample, set when its video fails to decode: DataLoader workers (and
+        # later epochs' workers) see it too, so each bad video is reported and counted once
+        self._bad = multiprocessing.RawArray("b", max(1, len(self.samples)))
 
     @property
     def skipped(self) -> int:
         """Samples skipped so far: missing videos plus videos that failed to decode."""
-        return self.missing + int(self._failed.value)
+        return self.missing + int(self._bad_mask().sum())
+
+    @property
+    def skipped_ids(self) -> list[str]:
+        """Ids of the skipped samples (missing first, then those that failed to decode)."""
+        return self._missing_ids + [self.samples[i][0] for i in np.flatnonzero(self._bad_mask())]
+
+    def _bad_mask(self) -> np.ndarray:
+        return np.frombuffer(self._bad, dtype=np.int8)[: len(self.samples)]
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -672,20 +678,16 @@ class SthSthDataset(torch.utils.data.Dataset):
         return frames, True
 
     def __getitem__(self, i: int) -> tuple[torch.Tensor, int] | None:
+        i = range(len(self.samples))[i]  # negative indices, IndexError past the end
         vid, path, cid = self.samples[i]
-        if vid in self._bad:
+        if self._bad[i]:
             return None
         try:
             frames, resized = self._frames(vid, path)
             clip = clip_from_frames(frames, self.clip, augment=self.train_augment, resized=resized)
         except VideoDecodeError as exc:
-            self._bad.add(vid)
-            self.skipped_ids.append(vid)
-            with self._failed.get_lock():
-                self._failed.value += 1
-            msg = f"skipping sample {vid}: {exc}"
-            log.warning(msg)
-            warnings.warn(msg, stacklevel=2)
+            self._bad[i] = 1
+            warnings.warn(f"skipping sample {vid}: {exc}", stacklevel=2)
             return None
         return clip, cid
 

@@ -55,7 +55,7 @@ class DDPGConfig:
     grad_clip_norm: float | None = 10.0
     # Penalty on the actor's pre-tanh outputs: keeps it out of tanh saturation, where the critic's
     # extrapolation would otherwise park it at the bounds with zero gradient for good.
-    actor_preact_penalty: float = 1e-2
+    actor_preact_penalty: float = 1e-3
     warmup_episodes: int = 1000
     warmup_sigma: float = 0.5
     noise_sigma_start: float = 0.5
@@ -278,7 +278,7 @@ class DDPGCEM:
                 q_pi = self.critic.q_from_embedding(emb, a_pi)
                 actor_loss = -q_pi.mean()
                 if c.actor_preact_penalty:
-                    actor_loss = actor_loss + c.actor_preact_penalty * pre.pow(2).mean()
+                    actor_loss = actor_loss + c.actor_preact_penalty * pre.pow(2).sum(1).mean()
                 self.actor_opt.zero_grad(set_to_none=True)
                 actor_loss.backward()
             if c.grad_clip_norm:

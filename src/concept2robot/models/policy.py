@@ -39,9 +39,18 @@ TASK_DIM = LANG_DIM + VISION_DIM  # 384
 
 
 def _mlp(sizes: Sequence[int], final_act: bool = False) -> nn.Sequential:
+    """ReLU MLP with He-initialised weights and zero biases.
+
+    Why not PyTorch's default init: it shrinks activations layer by layer and its random biases add a
+    shared component, so at init the heads map different contexts to nearly the same output
+    (cosine 0.99 after four layers), and the actor needs hundreds of steps to become context-dependent.
+    """
     layers: list[nn.Module] = []
     for i in range(len(sizes) - 1):
-        layers.append(nn.Linear(sizes[i], sizes[i + 1]))
+        lin = nn.Linear(sizes[i], sizes[i + 1])
+        nn.init.kaiming_normal_(lin.weight, nonlinearity="relu")
+        nn.init.zeros_(lin.bias)
+        layers.append(lin)
         if i < len(sizes) - 2 or final_act:
             layers.append(nn.ReLU(inplace=True))
     return nn.Sequential(*layers)
@@ -73,6 +82,11 @@ class TaskEncoder(nn.Module):
         max_length = language.max_length if language is not None else DEFAULT_MAX_LENGTH
         self.instruction = InstructionEmbedding(token_dim, out_dim=lang_dim, max_length=max_length)
         self.vision = make_vision_encoder(vision, out_dim=vision_dim) if isinstance(vision, str) else vision
+        # Per-branch LayerNorm: unit-scale features for the heads, neither branch drowning the other.
+        # Why: with default init the branch outputs are ~0.1 per dimension, so the heads' outputs move
+        # slowly per Adam step and context differences stay invisible to the actor for hundreds of steps.
+        self.lang_norm = nn.LayerNorm(lang_dim)
+        self.vision_norm = nn.LayerNorm(vision_dim)
         self.out_dim = lang_dim + vision_dim
 
     @property
@@ -99,7 +113,7 @@ class TaskEncoder(nn.Module):
         tf = self.tokens(instructions)
         if len(tf) != img.shape[0]:
             raise ValueError(f"{img.shape[0]} images but {len(tf)} instructions; one instruction per image")
-        return torch.cat([self.instruction(tf), self.vision(img)], dim=1)
+        return torch.cat([self.lang_norm(self.instruction(tf)), self.vision_norm(self.vision(img))], dim=1)
 
 
 class Actor(nn.Module):

@@ -250,26 +250,28 @@ def make_classifier(arch: str, num_classes: int = NUM_CLASSES, **kw) -> nn.Modul
     return make_video_classifier(arch, num_classes, **kw)
 
 
-def _time_forward(arch: str, batch: int = 4, repeats: int = 2) -> float:
-    """Seconds per clip of a no-grad eval-mode forward pass at the arch's default clip."""
+def _time_forward(arch: str, batch: int = 4, repeats: int = 3) -> float:
+    """Seconds per clip of a no-grad eval-mode forward pass at the arch's default clip (best of ``repeats``)."""
     import time
 
     cfg = DEFAULT_CLIPS[arch]
     model = make_classifier(arch).eval()
     x = torch.randn(batch, 3, cfg.clip_len, cfg.size, cfg.size)
+    best = float("inf")
     with torch.no_grad():
         model(x)  # warm-up
-        t0 = time.perf_counter()
         for _ in range(repeats):
+            t0 = time.perf_counter()
             model(x)
-    return (time.perf_counter() - t0) / (repeats * batch)
+            best = min(best, time.perf_counter() - t0)
+    return best / batch
 
 
-if __name__ == "__main__":  # python -m concept2robot.rewards.classifiers: forward cost per clip
+if __name__ == "__main__":  # python -m concept2robot.rewards.classifiers [ARCH ...]: forward cost per clip
     import sys
 
-    archs = sys.argv[1:] or list(ARCHS)
-    for name in archs:
+    for name in sys.argv[1:] or list(ARCHS):
         c = DEFAULT_CLIPS[name]
         batch = 16 if name in ("compact", "image_compact", "image_resnet18") else 2
-        print(f"{name:15s} {c.clip_len}x{c.size}x{c.size}  {1000 * _time_forward(name, batch=batch, repeats=2 if batch == 16 else 1):8.1f} ms/clip  (batch {batch}, {torch.get_num_threads()} threads)")
+        ms = 1000 * _time_forward(name, batch=batch)
+        print(f"{name:15s} {c.clip_len}x{c.size}x{c.size}  {ms:8.1f} ms/clip  (batch {batch}, {torch.get_num_threads()} threads)")

@@ -30,15 +30,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from concept2robot.demos.sthsth import (
-    NUM_CLASSES,
-    ClipConfig,
-    LabelSet,
-    SthSthDataset,
-    collate_clips,
-    find_split_file,
-    load_labels,
-)
+from concept2robot.demos.sthsth import ClipConfig, LabelSet, SthSthDataset, collate_clips, find_split_file
 from concept2robot.rewards.classifiers import ARCHS, default_clip, is_image_arch, make_classifier
 
 __all__ = [
@@ -329,6 +321,8 @@ def _train(
         if ClipConfig.from_dict(dict(ck["clip"])) != clip:
             raise CheckpointMismatchError(out_ckpt, "clip config", dict(ck["clip"]), clip.to_dict(), "choose another --out")
         _check_labels(out_ckpt, list(ck["labels"]), labels)
+        if dict(ck.get("arch_kwargs") or {}) != arch_kwargs:
+            raise CheckpointMismatchError(out_ckpt, "arch_kwargs", dict(ck.get("arch_kwargs") or {}), arch_kwargs)
         if ck.get("config", {}).get("optimizer") != optimizer:
             raise CheckpointMismatchError(out_ckpt, "optimizer", ck.get("config", {}).get("optimizer"), optimizer)
         model.load_state_dict(ck["model"])

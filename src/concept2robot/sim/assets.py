@@ -115,19 +115,37 @@ def compound(name: str, boxes: list[Box], mass: float, extents: Vec, friction: f
 # --- open boxes: bins, cups, covers -------------------------------------------------------------------
 def open_box(name: str, inner: tuple[float, float], height: float, wall: float = 0.006, floor: float = 0.006,
              rgba=(0.3, 0.55, 0.85, 1.0), mass: float = 0.25, friction: float = 0.8, upside_down: bool = False,
-             fixed: bool = False) -> ObjectSpec:
-    """A box open at the top (a bin or cup); ``upside_down`` puts the opening at the bottom (a cover)."""
+             fixed: bool = False, open_side: str | None = None) -> ObjectSpec:
+    """A box open at the top (a bin or cup); ``upside_down`` puts the opening at the bottom (a cover).
+
+    ``open_side`` ("+x", "-x", "+y" or "-y") leaves out that wall too (a scoop or a dust pan).
+    """
     ix, iy = inner
     ox, oy = ix + 2 * wall, iy + 2 * wall
     fz = (height - floor) / 2 * (1 if upside_down else -1)
     wz = (floor / 2) * (-1 if upside_down else 1)
     wh = height - floor
-    boxes = [Box((ox, oy, floor), (0, 0, fz), rgba=rgba),
-             Box((wall, oy, wh), (-(ix + wall) / 2, 0, wz), rgba=rgba),
-             Box((wall, oy, wh), ((ix + wall) / 2, 0, wz), rgba=rgba),
-             Box((ix, wall, wh), (0, -(iy + wall) / 2, wz), rgba=rgba),
-             Box((ix, wall, wh), (0, (iy + wall) / 2, wz), rgba=rgba)]
+    walls = {"-x": Box((wall, oy, wh), (-(ix + wall) / 2, 0, wz), rgba=rgba),
+             "+x": Box((wall, oy, wh), ((ix + wall) / 2, 0, wz), rgba=rgba),
+             "-y": Box((ix, wall, wh), (0, -(iy + wall) / 2, wz), rgba=rgba),
+             "+y": Box((ix, wall, wh), (0, (iy + wall) / 2, wz), rgba=rgba)}
+    boxes = [Box((ox, oy, floor), (0, 0, fz), rgba=rgba)] + [w for k, w in walls.items() if k != open_side]
     return compound(name, boxes, mass, (ox, oy, height), friction, fixed)
+
+
+def socket(name: str = "socket", outer: Vec = (0.08, 0.08, 0.05), hole: float = 0.03, depth: float = 0.04,
+           rgba=(0.85, 0.85, 0.8, 1.0), mass: float = 0.6, friction: float = 0.8) -> ObjectSpec:
+    """A block with a square ``hole`` (side, depth) in the middle of its top face."""
+    ox, oy, oz = outer
+    side_x, side_y = (ox - hole) / 2, (oy - hole) / 2
+    base_h = oz - depth
+    zc = base_h / 2  # the walls' centre height above the base frame's centre
+    boxes = [Box((ox, oy, base_h), (0, 0, -oz / 2 + base_h / 2), rgba=rgba),
+             Box((side_x, oy, depth), (-(hole + side_x) / 2, 0, zc), rgba=rgba),
+             Box((side_x, oy, depth), ((hole + side_x) / 2, 0, zc), rgba=rgba),
+             Box((hole, side_y, depth), (0, -(hole + side_y) / 2, zc), rgba=rgba),
+             Box((hole, side_y, depth), (0, (hole + side_y) / 2, zc), rgba=rgba)]
+    return compound(name, boxes, mass, outer, friction)
 
 
 # --- a ramp (a fixed wedge) and a stage with bevelled edges ---------------------------------------

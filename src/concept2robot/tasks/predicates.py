@@ -18,8 +18,9 @@ def along(rec: EpisodeRecord, name: str, direction) -> float:
 
 def in_cone(vec: np.ndarray, direction, cos_min: float = 0.85) -> bool:
     """Whether ``vec`` points within acos(cos_min) (about 32 deg by default) of ``direction``."""
-    n = np.linalg.norm(vec)
-    return bool(n > 1e-9 and (vec @ np.asarray(direction, float)) / n >= cos_min)
+    d = np.asarray(direction, float)
+    n, nd = np.linalg.norm(vec), np.linalg.norm(d)
+    return bool(n > 1e-9 and nd > 1e-9 and (vec @ d) / (n * nd) >= cos_min)
 
 
 def held_at_end(rec: EpisodeRecord, name: str) -> bool:

@@ -14,7 +14,7 @@ from importlib import resources
 
 from .spec import TaskSpec
 
-FAMILY_MODULES = ["tabletop", "relations", "pushing", "containers", "articulated"]
+FAMILY_MODULES = ["tabletop", "relations", "pushing", "containers", "articulated", "dynamic", "handling"]
 
 
 @lru_cache(maxsize=1)

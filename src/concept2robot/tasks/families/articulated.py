@@ -64,18 +64,20 @@ OPEN = 0.45  # the hand starts half open (3.6 cm between the pads, for a 1.8 cm 
 
 
 def fold(task_id: int, template: str, unfold: bool, partner: int) -> TaskSpec:
+    knob_book = BOOK
     def script(s: Scene) -> list[KeyPose]:
         b = s.pos("book")
         q0 = s.joints["book"][0]
-        q1 = 0.5 if unfold else 2.85  # let go here: gravity finishes the turn
+        q1 = 0.5 if unfold else 2.5  # turn the leaf this far, slowly (a fast turn slips out of the pinch)
         pinch = np.array([0.0, 0.0, -0.006])  # the pads' middle, a little below the grasp point's nominal height
-        k0 = b + book_knob(BOOK, q0) + pinch
+        k0 = b + book_knob(knob_book, q0) + pinch
         keys = [KeyPose(0.14, k0, OPEN), KeyPose(0.3, k0, 0.0), KeyPose(0.36, k0, 0.0)]
         n = 8
         for i in range(1, n + 1):
             q = q0 + (q1 - q0) * i / n
-            keys.append(KeyPose(0.36 + 0.4 * i / n, b + book_knob(BOOK, q) + pinch, 0.0))
-        keys.append(KeyPose(0.92, b + book_knob(BOOK, q1) + pinch + [0, 0, 0.01], 0.3))  # let go
+            keys.append(KeyPose(0.36 + 0.46 * i / n, b + book_knob(knob_book, q) + pinch, 0.0))
+        # then on along the turn while the fingers ease open (0.3: the knob slips free near the end)
+        keys.append(KeyPose(0.95, b + book_knob(knob_book, q1 + 0.15 * np.sign(q1 - q0)) + pinch, 0.3))
         return keys
 
     def success(r, s: Scene) -> bool:
@@ -97,5 +99,8 @@ TASKS = [
     drawer(46, "Opening something", True, 5),
     drawer(5, "Closing something", False, 46),
     fold(14, "Folding something", False, 172),
+]
+# Not registered yet: their oracles do not reach the predicate reliably (see the module's notes).
+PENDING = [
     fold(172, "Unfolding something", True, 14),
 ]

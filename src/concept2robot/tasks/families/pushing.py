@@ -119,7 +119,7 @@ def push_edge(task_id: int, template: str, falls: bool, partner: int) -> TaskSpe
             end[1] = 0.55
             return [KeyPose(0.2, side + [0, 0, 0.08], 0.0), KeyPose(0.32, side, 0.0), KeyPose(0.48, end, 0.0),
                     KeyPose(0.62, end + [0, 0, 0.08], 0.0)]
-        goal = TABLE_RIGHT_EDGE - 0.017
+        goal = TABLE_RIGHT_EDGE - 0.001  # the cube stops about 2 cm short of where the push aims
         return _push_keys(c, d, h, goal - c[1])
 
     def success(r, s: Scene) -> bool:
@@ -268,6 +268,7 @@ TASKS = [
     tool(15, "Hitting something with something", True),
     topple(158, "Tipping something over", False),
     topple(57, "Poking something so that it falls over", True),
-    upside_down(164, "Turning something upside down"),
     lay_on_side(21, "Laying something on the table on its side, not upright"),
 ]
+# Not registered yet: the oracle's tumble does not turn the cube over twice reliably.
+PENDING = [upside_down(164, "Turning something upside down")]

@@ -105,14 +105,17 @@ def move_relative(task_id: int, template: str, sign: int, partner: int) -> TaskS
     def success(r, s: Scene) -> bool:
         gap = _horizontal_gap(r, "block", "reference")
         change = (gap[-1] - gap[0]) * sign
-        return (P.held_at_end(r, "block") and change > 0.1 and abs(P.displacement(r, "block")[2]) < 0.05
+        away = (r.positions("block")[0] - r.positions("reference")[0]) * [1, 1, 0]
+        disp = P.displacement(r, "block")
+        return (P.held_at_end(r, "block") and change > 0.1 and abs(disp[2]) < 0.05
+                and P.in_cone(disp * [1, 1, 0], sign * away, 0.85)
                 and np.linalg.norm(P.displacement(r, "reference")) < 0.03)
 
     word = "grows" if sign > 0 else "shrinks"
     return TaskSpec(
         task_id, template, "move-relative", (REFERENCE, BLOCK), REL_LAYOUT, Start("block", (0, 0, 0), 0.0, hold=True),
         script, success,
-        f"the held block's horizontal distance to the blue box {word} by more than 10 cm, at about the same height (< 5 cm), the box left in place",
+        f"the held block's horizontal distance to the blue box {word} by more than 10 cm, moving along the line between them (32 deg) at about the same height (< 5 cm), the box left in place",
         partner=partner, placeholders=("block", "reference"),
     )
 

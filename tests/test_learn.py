@@ -9,21 +9,27 @@ import numpy as np
 import pytest
 import torch
 
-# One thread: the 2 cores are often shared with other processes, and oversubscribed OpenMP threads
-# slowed these tests 15x in measurements; C2R_TEST_THREADS overrides.
-torch.set_num_threads(int(os.environ.get("C2R_TEST_THREADS", "1")))
-
-from concept2robot.learn.cem import cem_search  # noqa: E402
-from concept2robot.learn.ddpg import DDPGCEM, DDPGConfig  # noqa: E402
-from concept2robot.learn.replay import ReplayBuffer  # noqa: E402
-from concept2robot.models.language import LanguageEncoder  # noqa: E402
-from concept2robot.trajectory import DOF, TrajectoryModel  # noqa: E402
+from concept2robot.learn.cem import cem_search
+from concept2robot.learn.ddpg import DDPGCEM, DDPGConfig
+from concept2robot.learn.replay import ReplayBuffer
+from concept2robot.models.language import LanguageEncoder
+from concept2robot.trajectory import DOF, TrajectoryModel
 
 TM = TrajectoryModel()
 LOW, HIGH = TM.action_low_high()
 A = TM.action_dim
 I0 = "Pushing something from left to right"
 I1 = "Moving something closer to something"
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _threads():
+    """One intra-op thread (C2R_TEST_THREADS overrides): the 2 cores are often shared, and
+    oversubscribed OpenMP threads made these tests up to 15x slower in measurements."""
+    old = torch.get_num_threads()
+    torch.set_num_threads(int(os.environ.get("C2R_TEST_THREADS", "1")))
+    yield
+    torch.set_num_threads(old)
 
 
 @pytest.fixture(scope="module")
@@ -288,20 +294,23 @@ def test_update_reports_losses_and_steps_the_actor_every_second_call(enc):
 
 
 def test_ddpg_cem_improves_reward_on_a_synthetic_contextual_bandit(enc):
-    """Two contexts (scene image + instruction) want opposite goal y; forces cost a little."""
+    """Two contexts (scene image + instruction) want opposite goal y; a context-blind policy gets <= 0.68.
+
+    Goal-only (7 effective dimensions, the reference's first stage): with the full 350-d action the
+    critic needs far more than the ~600 episodes a unit test can afford (it overfits through the forces).
+    """
     rng = np.random.default_rng(0)
     base = rng.integers(0, 256, (24, 32, 3), dtype=np.uint8)
     images = np.stack([base, 255 - base])
     instr = [I0, I1]
     target = np.array([[0.4, -0.8], [0.4, 0.8]])  # goal (x, y) in units of the goal bound
-    env = np.repeat(TM.force_envelope()[:, None], DOF, axis=1).ravel()
 
     def reward(a: np.ndarray, ctx: np.ndarray) -> np.ndarray:
         g = a[:, :2] / TM.goal_bounds[:2]
-        return 1.0 - 0.5 * ((g - target[ctx]) ** 2).sum(1) - 0.1 * np.abs(a[:, DOF:] / env).mean(1)
+        return 1.0 - 0.5 * ((g - target[ctx]) ** 2).sum(1)
 
-    cfg = _config(warmup_episodes=96, batch_size=32, actor_lr=1e-3, critic_lr=1e-3, noise_sigma_start=0.3,
-                  noise_sigma_end=0.1, noise_decay_episodes=300, cem_samples=32, cem_iterations=4)
+    cfg = _config(goal_only=True, warmup_episodes=96, batch_size=32, actor_lr=1e-3, critic_lr=1e-3,
+                  noise_sigma_start=0.3, noise_sigma_end=0.1, noise_decay_episodes=300, cem_samples=32, cem_iterations=4)
     learner = DDPGCEM(cfg, enc)
     buf = ReplayBuffer(capacity=2000, image_shape=images.shape[1:], action_dim=A)
     ctx = np.array([0, 1, 0, 1])
@@ -320,6 +329,9 @@ def test_ddpg_cem_improves_reward_on_a_synthetic_contextual_bandit(enc):
             learner.update(buf.sample(cfg.batch_size, rng))
             iterations += 1
     after = evaluate(False), evaluate(True)
-    print(f"bandit mean reward before {before}, after {after} (optimum 1.0)")
-    assert after[0] > before[0] + 0.15 and after[1] > before[1] + 0.15
-    assert min(after) > 0.75
+    greedy = learner.act(images, instr, explore=False, use_cem=False)
+    print(f"bandit mean reward (actor, actor+CEM): before {before}, after {after} (optimum 1.0)")
+    assert after[0] > before[0] + 0.2 and after[1] > before[1] + 0.2
+    assert min(after) > 0.8  # above what any context-blind action can reach
+    assert greedy[0, 1] < 0 < greedy[1, 1]  # the two contexts get opposite directions
+    assert np.all(greedy[:, DOF:] == 0)

@@ -7,17 +7,15 @@ import numpy as np
 import pytest
 import torch
 
-torch.set_num_threads(int(os.environ.get("C2R_TEST_THREADS", "2")))
-
-from concept2robot.models.language import (  # noqa: E402
+from concept2robot.models.language import (
     InstructionEmbedding,
     LanguageEncoder,
     TokenFeatures,
     mean_pool,
 )
-from concept2robot.models.policy import Actor, Critic, TaskEncoder  # noqa: E402
-from concept2robot.models.vision import CompactCNN, ResNet18Encoder, make_vision_encoder  # noqa: E402
-from concept2robot.trajectory import DOF, TrajectoryModel  # noqa: E402
+from concept2robot.models.policy import Actor, Critic, TaskEncoder
+from concept2robot.models.vision import CompactCNN, ResNet18Encoder, make_vision_encoder
+from concept2robot.trajectory import DOF, TrajectoryModel
 
 TABLE_I = [
     "Moving something away from something",
@@ -30,6 +28,16 @@ TABLE_I = [
     "Putting something in front of something",
 ]
 L2R, R2L = TABLE_I[4], TABLE_I[5]
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _threads():
+    """One intra-op thread (C2R_TEST_THREADS overrides): the 2 cores are often shared, and
+    oversubscribed OpenMP threads made these tests up to 15x slower in measurements."""
+    old = torch.get_num_threads()
+    torch.set_num_threads(int(os.environ.get("C2R_TEST_THREADS", "1")))
+    yield
+    torch.set_num_threads(old)
 
 
 @pytest.fixture(scope="module")
@@ -67,6 +75,13 @@ def test_disk_cache_serves_a_fresh_encoder_without_the_model(enc, tmp_path):
     # another max length is another key
     c = LanguageEncoder(cache_dir=tmp_path, max_length=16)
     assert c.encode([L2R]).features.shape == (1, 16, 384) and c.model_calls == 1
+
+
+def test_model_dir_argument(enc, tmp_path):
+    same = LanguageEncoder(model_dir=enc.model_dir)
+    assert torch.equal(same.encode([L2R]).features, enc.encode([L2R]).features)
+    with pytest.raises(FileNotFoundError, match="config.json"):
+        LanguageEncoder(model_dir=tmp_path)
 
 
 @pytest.mark.parametrize("bad", ["", "   ", "\t\n"])

@@ -240,3 +240,59 @@ def test_does_not_fit_rim(world):
     sunk = copy.deepcopy(rec)
     sunk.object_poses[len(rows) // 2, sunk.index("block"), 2] -= 0.03
     _check(13, sunk, scene, False)
+
+
+def test_book_thresholds(world):
+    """14 / 172: folded means a hinge angle above 2.5 rad, open flat below 0.6 rad."""
+    rec, scene = oracle_episode(world, 14, 0)
+    for value, ok in ((articulated.FOLDED_MIN + 0.02, True), (articulated.FOLDED_MIN - 0.02, False)):
+        r = copy.deepcopy(rec)
+        r.extras["joints:book"][-1, 0] = value
+        _check(14, r, scene, ok)
+    rec, scene = oracle_episode(world, 172, 0)
+    for value, ok in ((articulated.FLAT_MAX - 0.02, True), (articulated.FLAT_MAX + 0.02, False)):
+        r = copy.deepcopy(rec)
+        r.extras["joints:book"][-1, 0] = value
+        _check(172, r, scene, ok)
+
+
+def test_overflow_needs_a_ball_in_the_cup_and_one_spilled(world):
+    """60: one ball ends in the cup and another that reached the cup ends outside it."""
+    rec, scene = oracle_episode(world, 60, 0)
+    _check(60, rec, scene, True)
+    inside = [i for i in range(3) if handling.in_cup(rec, scene, f"pebble{i}")]
+    assert inside
+    lifted = _shift(rec, f"pebble{inside[0]}", [-1], [0, 0, 0.03])  # above the rim: the cup is not holding it
+    assert not handling.in_cup(lifted, scene, f"pebble{inside[0]}")
+    if len(inside) == 1:
+        _check(60, lifted, scene, False)
+
+
+def _tilted(rec, name: str, angle: float):
+    """A copy whose final two rows have the object turned by ``angle`` about x (from upright)."""
+    out = copy.deepcopy(rec)
+    out.object_poses[-2:, out.index(name), 3:] = [math.sin(angle / 2), 0.0, 0.0, math.cos(angle / 2)]
+    return out
+
+
+def test_upside_down_threshold(world):
+    """164: the cube's top face must point down within 25 deg (cos < -0.9)."""
+    rec, scene = oracle_episode(world, 164, 0)
+    _check(164, _tilted(rec, "die", math.radians(180 - 23)), scene, True)
+    _check(164, _tilted(rec, "die", math.radians(180 - 27)), scene, False)
+
+
+def test_roll_contact_duration(world):
+    """122 rolls the ball with 8+ steps of contact; 22 lets it roll after a 1-5 step push."""
+    rec, scene = oracle_episode(world, 122, 0)
+    assert rec.contact[1:, rec.index("ball")].sum() >= 8
+    short = copy.deepcopy(rec)
+    c = np.flatnonzero(short.contact[:, short.index("ball")])
+    short.contact[c[5:], short.index("ball")] = False  # only 5 steps of contact left
+    _check(122, short, scene, False)
+    rec, scene = oracle_episode(world, 22, 0)
+    _check(22, rec, scene, True)
+    longer = copy.deepcopy(rec)
+    k = int(np.flatnonzero(longer.contact[:, longer.index("ball")])[0])
+    longer.contact[k:k + 6, longer.index("ball")] = True  # 6 steps: no longer a brief push
+    _check(22, longer, scene, False)

@@ -14,7 +14,14 @@ progress bar) is the caller's. Counting: every ``act(..., explore=True)`` call c
 episodes (one action per episode in the bandit), which drives warm-up and the noise schedule.
 
 ``state_dict()`` holds networks, optimisers, counters and RNG states, so ``load_state_dict`` resumes
-exactly (the replay buffer is saved separately, see ``replay.py``).
+exactly (the replay buffer is saved separately, see ``replay.py``); it loads with
+``torch.load(..., weights_only=True)``. ``load_networks`` moves weights across a goal-only -> forces
+stage switch (the reference's two-stage schedule).
+
+Measured on a synthetic 2-context bandit (tests/test_learn.py): goal-only learning reaches 0.9-0.99 of
+the optimum within ~600 episodes for 4/4 seeds; with the full 350-d action the same budget works for
+only 2/4 seeds, because the critic fits the few rewards through the 343 force inputs instead of the
+goal. Hence the actor's pre-tanh penalty below, and a goal-only first stage is advisable in the loop.
 """
 from __future__ import annotations
 
@@ -23,7 +30,7 @@ import json
 import os
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any, Iterator, Mapping
 
 import numpy as np
 import torch
@@ -61,6 +68,8 @@ class DDPGConfig:
     noise_sigma_start: float = 0.5
     noise_sigma_end: float = 0.1
     noise_decay_episodes: int = 20_000
+    force_noise_scale: float = 0.2  # force dims explore at this fraction of the goal dims' relative noise:
+    # white noise of the full envelope (+-49) sends the hand flailing and drowns the goal's signal
     use_cem: bool = True  # default for act(); paper: CEM for training and test actions
     cem_samples: int = 64
     cem_elites: int = 6
@@ -143,6 +152,8 @@ class DDPGCEM:
             high[DOF:] = 0.0
         self.low, self.high = low.astype(np.float32), high.astype(np.float32)
         self.half_range = (self.high - self.low) / 2.0
+        self.noise_scale = self.half_range.copy()  # per-dimension std of unit exploration noise
+        self.noise_scale[DOF:] *= cfg.force_noise_scale
         # Deterministic init from cfg.seed without clobbering the caller's global torch RNG.
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(cfg.seed)
@@ -182,7 +193,7 @@ class DDPGCEM:
 
     def random_actions(self, n: int) -> np.ndarray:
         """Warm-up actions: N(0, (warmup_sigma * half range)^2), clipped."""
-        a = self.rng.standard_normal((n, len(self.low))) * (self.config.warmup_sigma * self.half_range)
+        a = self.rng.standard_normal((n, len(self.low))) * (self.config.warmup_sigma * self.noise_scale)
         return self._clip(a)
 
     @torch.no_grad()
@@ -212,7 +223,7 @@ class DDPGCEM:
         if use_cem:
             a, _ = self.cem(img, tf, a)
         if explore:
-            a = a + self.rng.standard_normal(a.shape) * (self.noise_sigma() * self.half_range)
+            a = a + self.rng.standard_normal(a.shape) * (self.noise_sigma() * self.noise_scale)
             self.episodes += B
         return self._clip(a)
 
@@ -317,3 +328,16 @@ class DDPGCEM:
         self.episodes, self.critic_steps, self.actor_steps = int(cnt["episodes"]), int(cnt["critic_steps"]), int(cnt["actor_steps"])
         self.rng.bit_generator.state = state["numpy_rng"]
         torch.set_rng_state(state["torch_rng"])
+
+    def load_networks(self, state: Mapping[str, Any]) -> None:
+        """Load only actor and critic weights (fresh optimisers, counters, RNG): for a stage switch.
+
+        Why: the reference trains goal-only first, then forces starting from that actor; the networks
+        are the same either way (goal_only just zeroes the force head's output), so the weights of a
+        ``goal_only=True`` checkpoint load into a ``goal_only=False`` learner and vice versa.
+        """
+        saved = state["config"]
+        if saved.get("vision") != self.config.vision or saved.get("steps") != self.config.steps:
+            raise ValueError(f"checkpoint vision/steps {saved.get('vision')!r}/{saved.get('steps')} differ from this learner's")
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])

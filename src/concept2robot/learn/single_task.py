@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +44,9 @@ class SingleTaskConfig:
     render_every: int = 3  # frames for the video reward: initial + every 3rd step (18)
     use_cem: bool = True
     goal_only: bool = False  # H1: goal only, forces fixed at zero
+    goal_stage: float = 0.5  # fraction of episodes acting goal-only before forces join (the reference's
+    # two stages); the forces stage starts from the goal stage's networks. Ignored with goal_only.
+    torch_threads: int = 1  # the simulation workers use the other cores
     replay_max_bytes: int = 2 * 1024**3
     ddpg: DDPGConfig = field(default_factory=lambda: DDPGConfig(warmup_episodes=200, noise_decay_episodes=2000))
 
@@ -61,6 +64,11 @@ class SingleTaskConfig:
 
 def train_seed(run_seed: int, episode: int) -> int:
     return int(np.random.default_rng([run_seed, episode, 17]).integers(0, EVAL_SEED_BASE))
+
+
+def build_learner(cfg: SingleTaskConfig, stage: str, language=None) -> DDPGCEM:
+    """The learner of a stage: "goal" acts with forces fixed at zero, "forces" with all 350 numbers."""
+    return DDPGCEM(replace(cfg.ddpg, goal_only=cfg.goal_only or stage == "goal"), language=language)
 
 
 def make_reward_model(cfg: SingleTaskConfig):
@@ -100,25 +108,32 @@ class InitialScenes:
 
 def evaluate_policy(learner: DDPGCEM, task: int, episodes: int, pool, scenes: InitialScenes,
                     use_cem: bool = True, reward_model=None, seed_base: int = EVAL_SEED_BASE) -> dict:
-    """Success rate (and mean reward) of the deterministic policy on fixed held-out seeds."""
+    """Success rate (and mean reward) of the deterministic policy on fixed held-out seeds.
+
+    CEM samples from the learner's generator; a fixed one here makes an evaluation repeatable
+    (the best checkpoint reproduces its score) and leaves the training stream untouched.
+    """
     from ..envs.bandit import score_records
     from ..envs.pool import Job
     from ..tasks.registry import get_task
 
     instruction = get_task(task).template
     seeds = [seed_base + i for i in range(episodes)]
-    successes, rewards, failures = [], [], 0
-    for start in range(0, episodes, 16):
-        chunk = seeds[start:start + 16]
-        images = scenes.images(chunk)
-        actions = learner.act(images, [instruction] * len(chunk), explore=False, use_cem=use_cem)
-        results = pool.run([Job(task, s, a, keep_frames=reward_model is not None) for s, a in zip(chunk, actions)])
-        records = [r.record for r in results]
-        successes += [r.success for r in results]
-        failures += sum(r.record.failed for r in results)
-        rewards += list(score_records(reward_model, records))
+    successes, rewards, blowups = [], [], 0
+    train_rng, learner.rng = learner.rng, np.random.default_rng([seed_base, 4242])
+    try:
+        for start in range(0, episodes, 16):
+            chunk = seeds[start:start + 16]
+            images = scenes.images(chunk)
+            actions = learner.act(images, [instruction] * len(chunk), explore=False, use_cem=use_cem)
+            results = pool.run([Job(task, s, a, keep_frames=reward_model is not None) for s, a in zip(chunk, actions)])
+            successes += [r.success for r in results]
+            blowups += sum(r.record.failed for r in results)
+            rewards += list(score_records(reward_model, [r.record for r in results]))
+    finally:
+        learner.rng = train_rng
     return {"success_rate": float(np.mean(successes)), "reward_mean": float(np.mean(rewards)),
-            "episodes": episodes, "blowups": failures}
+            "episodes": episodes, "blowups": int(blowups)}
 
 
 def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool = True) -> dict:
@@ -147,18 +162,23 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                              "or the same options to resume it")
     cfg_path.write_text(json.dumps(cfg.to_dict(), indent=1))
 
+    torch.set_num_threads(max(1, cfg.torch_threads))
     reward_model = make_reward_model(cfg)
-    learner = DDPGCEM(cfg.ddpg)
+    switch_at = cfg.episodes * cfg.goal_stage if not cfg.goal_only else float("inf")
     replay = ReplayBuffer(capacity=cfg.ddpg.replay_capacity, max_bytes=cfg.replay_max_bytes,
-                          action_dim=learner.trajectory.action_dim, instructions=[spec.template])
-    state = {"episode": 0, "best_success": -1.0, "curve": [], "cpu_seconds": 0.0}
+                          action_dim=7 + 7 * cfg.ddpg.steps, instructions=[spec.template])
+    state = {"episode": 0, "best_success": -1.0, "curve": [], "cpu_seconds": 0.0,
+             "stage": "goal" if switch_at > 0 else "forces"}
     if last_path.exists():
         ckpt = torch.load(last_path, map_location="cpu", weights_only=False)
-        learner.load_state_dict(ckpt["learner"])
         state = ckpt["state"]
+        learner = build_learner(cfg, state["stage"])
+        learner.load_state_dict(ckpt["learner"])
         if replay_path.exists():
             replay = ReplayBuffer.load(replay_path)
-        print(f"resuming {out} at episode {state['episode']}")
+        print(f"resuming {out} at episode {state['episode']} ({state['stage']} stage)")
+    else:
+        learner = build_learner(cfg, state["stage"])
     update_rng = np.random.default_rng([cfg.seed, state["episode"], 5])
     tb = SummaryWriter(str(out / "tb"))
     scenes = InitialScenes(cfg.task)
@@ -178,6 +198,11 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     with EpisodePool(workers=cfg.workers, render_every=cfg.render_every if reward_model is not None else 0,
                      goal_only=cfg.ddpg.goal_only) as pool:
         while state["episode"] < cfg.episodes:
+            if state["stage"] == "goal" and state["episode"] >= switch_at:
+                forces = build_learner(cfg, "forces", language=learner.language)
+                forces.load_networks(learner.state_dict())
+                forces.episodes, forces.critic_steps = learner.episodes, learner.critic_steps
+                learner, state["stage"] = forces, "forces"
             n = min(cfg.rollout_batch, cfg.episodes - state["episode"])
             seeds = [train_seed(cfg.seed, state["episode"] + i) for i in range(n)]
             images = scenes.images(seeds)
@@ -250,6 +275,6 @@ def load_policy(run: str | os.PathLike, which: str = "best") -> tuple[DDPGCEM, d
     if "learner" not in ckpt or "config" not in ckpt:
         raise ValueError(f"{path} is not a concept2robot policy checkpoint (missing learner/config)")
     cfg = SingleTaskConfig.from_dict(ckpt["config"])
-    learner = DDPGCEM(cfg.ddpg)
+    learner = build_learner(cfg, ckpt["state"].get("stage", "forces"))
     learner.load_state_dict(ckpt["learner"])
     return learner, ckpt

@@ -202,6 +202,7 @@ class Critic(nn.Module):
         self.encoder = TaskEncoder(language, token_dim, vision)
         self.action_mlp = _mlp([self.action_dim, 256, 256, 128], final_act=True)
         self.head = _mlp([self.encoder.out_dim + 128, 128, 64, 16, 1])
+        _small_init(self.head[-1])  # Q starts near 0 instead of at +-several (rewards live in ~[0, 1])
         _, high = self.trajectory.action_low_high()
         self.register_buffer("action_scale", torch.as_tensor(np.maximum(high, 1e-6), dtype=torch.float32))
 

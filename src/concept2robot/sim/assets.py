@@ -148,6 +148,36 @@ def socket(name: str = "socket", outer: Vec = (0.08, 0.08, 0.05), hole: float = 
     return compound(name, boxes, mass, outer, friction)
 
 
+def scoop(name: str = "scoop", inner: tuple[float, float] = (0.07, 0.06), height: float = 0.03, wall: float = 0.005,
+          floor: float = 0.004, lip: float = 0.025, rgba=(0.3, 0.6, 0.8, 1.0), mass: float = 0.1,
+          friction: float = 0.5) -> ObjectSpec:
+    """A scoop: a box open at the top and at -x, whose floor runs out at -x into a wedge ``lip`` that
+    thins from the floor's thickness to an edge on the table (it slides under small things)."""
+    ix, iy = inner
+    ox, oy = ix + wall + lip, iy + 2 * wall
+    x0, z0 = -ox / 2, -height / 2  # the lip's edge; the bottom
+    lip_hull = Hull(((x0, -oy / 2, z0), (x0 + lip, -oy / 2, z0), (x0 + lip, oy / 2, z0), (x0, oy / 2, z0),
+                     (x0 + lip, -oy / 2, z0 + floor), (x0 + lip, oy / 2, z0 + floor)),
+                    ((0, 3, 2, 1), (0, 1, 4), (3, 5, 2), (1, 2, 5, 4), (0, 4, 5, 3)), rgba)
+    fx0, wz, wh = x0 + lip, z0 + floor + (height - floor) / 2, height - floor
+    boxes = [lip_hull, Box((ix + wall, oy, floor), (fx0 + (ix + wall) / 2, 0, z0 + floor / 2), rgba=rgba),
+             Box((wall, oy, wh), (ox / 2 - wall / 2, 0, wz), rgba=rgba),
+             Box((ix, wall, wh), (fx0 + ix / 2, -(iy + wall) / 2, wz), rgba=rgba),
+             Box((ix, wall, wh), (fx0 + ix / 2, (iy + wall) / 2, wz), rgba=rgba)]
+    return compound(name, boxes, mass, (ox, oy, height), friction)
+
+
+def rail(name: str = "rail", length: float = 0.14, bar: tuple[float, float] = (0.02, 0.025), clearance: float = 0.0065,
+         rgba=(0.5, 0.5, 0.55, 1.0), friction: float = 0.3) -> ObjectSpec:
+    """A fixed bar along y held ``clearance`` above the table by a post at each end (a thin lip fits under it)."""
+    bx, bz = bar
+    h = clearance + bz
+    boxes = [Box((bx, length, bz), (0, 0, h / 2 - bz / 2), rgba=rgba),
+             Box((bx, 0.01, clearance), (0, -(length - 0.01) / 2, -h / 2 + clearance / 2), rgba=rgba),
+             Box((bx, 0.01, clearance), (0, (length - 0.01) / 2, -h / 2 + clearance / 2), rgba=rgba)]
+    return compound(name, boxes, 1.0, (bx, length, h), friction, fixed=True)
+
+
 # --- a ramp (a fixed wedge) and a stage with bevelled edges ---------------------------------------
 def ramp(name: str, run: float = 0.26, width: float = 0.14, angle_deg: float = 15.0,
          rgba=(0.7, 0.55, 0.35, 1.0), friction: float = 0.6) -> ObjectSpec:
@@ -218,24 +248,27 @@ def drawer_cabinet(name: str = "cabinet", outer: Vec = (0.16, 0.18, 0.1), wall: 
 def book(name: str = "book", cover: tuple[float, float] = (0.1, 0.14), thickness: float = 0.012,
          rgba=(0.55, 0.15, 0.15, 1.0), page_rgba=(0.95, 0.93, 0.85, 1.0), back_mass: float = 0.3,
          leaf_mass: float = 0.1, joint_friction: float = 0.02, knob: float = 0.009,
-         knob_height: float = 0.024) -> ObjectSpec:
+         knob_height: float = 0.024, knob_under: bool = False) -> ObjectSpec:
     """An open book lying flat: a back half (the base, at -x of the spine) and a front half (the leaf,
     at +x) on a hinge along the spine.
 
     Joint 0 is the hinge angle: 0 = open flat, pi - 0.05 = closed onto the back half. The leaf
     carries a ball knob of radius ``knob`` on a post ``knob_height`` above its surface near its outer
     edge (a finger pinch can turn the leaf by it); the knob keeps the closed book about 0.3 rad open.
+    ``knob_under`` puts the knob on the leaf's outer face instead (on top when the book is closed;
+    the open leaf then rests on it, about 0.35 rad up).
     The base frame is at the spine, at mid-thickness; ``extents`` cover the open book.
     """
     cx, cy = cover
     base = [Box((cx, cy, thickness), (-cx / 2, 0, 0), rgba=rgba),
             Box((cx - 0.01, cy - 0.01, 0.002), (-cx / 2, 0, thickness / 2 + 0.001), rgba=page_rgba)]
     z = -thickness / 2  # the leaf's frame is the hinge, on the top surface at the spine
+    kz, ks = (-thickness, -1.0) if knob_under else (0.0, 1.0)  # the knob's post starts at this face, going this way
     leaf = [Box((cx, cy, thickness), (cx / 2, 0, z), rgba=rgba),
             Box((cx - 0.01, cy - 0.01, 0.002), (cx / 2, 0, z + thickness / 2 + 0.001), rgba=page_rgba)]
     links = [_link("back", base, back_mass, (cx, cy, thickness)),
-             _link("front", leaf + [Box((0.006, 0.006, knob_height), (cx - 0.008, 0, knob_height / 2), rgba=(0.9, 0.8, 0.2, 1.0))],
-                   leaf_mass, (cx, cy, thickness), spheres=[(knob, (cx - 0.008, 0, knob_height), (0.9, 0.8, 0.2, 1.0))])]
+             _link("front", leaf + [Box((0.006, 0.006, knob_height), (cx - 0.008, 0, kz + ks * knob_height / 2), rgba=(0.9, 0.8, 0.2, 1.0))],
+                   leaf_mass, (cx, cy, thickness), spheres=[(knob, (cx - 0.008, 0, kz + ks * knob_height), (0.9, 0.8, 0.2, 1.0))])]
     joints = [f'<joint name="hinge" type="revolute"><parent link="back"/><child link="front"/>'
               f'<origin xyz="0 0 {thickness / 2:.6g}"/><axis xyz="0 -1 0"/>'
               f'<limit lower="0" upper="{math.pi - 0.05:.6g}" effort="10" velocity="10"/><dynamics damping="0.01"/></joint>']
@@ -244,9 +277,11 @@ def book(name: str = "book", cover: tuple[float, float] = (0.1, 0.14), thickness
                       urdf=write_urdf(name, text), extents=(2 * cx, cy, thickness), joint_friction=joint_friction)
 
 
-def book_knob(spec: ObjectSpec, angle: float, knob_height: float = 0.024) -> tuple[float, float, float]:
+def book_knob(spec: ObjectSpec, angle: float, knob_height: float = 0.024,
+              knob_under: bool = False) -> tuple[float, float, float]:
     """Position of the knob's centre relative to the book's base frame at hinge angle ``angle``."""
     cx, _, t = spec.extents[0] / 2, spec.extents[1], spec.extents[2]
-    x, z = cx - 0.008, knob_height  # in the hinge frame (at the spine, on the top surface)
+    x = cx - 0.008  # in the hinge frame (at the spine, on the top surface)
+    z = -t - knob_height if knob_under else knob_height
     c, s_ = math.cos(angle), math.sin(angle)
     return (x * c - z * s_, 0.0, t / 2 + x * s_ + z * c)

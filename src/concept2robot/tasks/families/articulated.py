@@ -61,23 +61,28 @@ BOOK = dataclasses.replace(book("book", cover=(0.1, 0.14), thickness=0.012, back
                                 joint_friction=0.02), fixed=True)
 FOLDED_MIN, FLAT_MAX = 2.5, 0.6
 OPEN = 0.45  # the hand starts half open (3.6 cm between the pads, for a 1.8 cm knob)
+# the same book with its knob on the leaf's outer face, for unfolding (on top while it is closed)
+BOOK_CLOSED = dataclasses.replace(book("book", cover=(0.1, 0.14), thickness=0.012, back_mass=0.6, leaf_mass=0.08,
+                                       joint_friction=0.02, knob_under=True), fixed=True)
 
 
 def fold(task_id: int, template: str, unfold: bool, partner: int) -> TaskSpec:
-    knob_book = BOOK
+    knob_book = BOOK_CLOSED if unfold else BOOK
+    under = unfold
+
     def script(s: Scene) -> list[KeyPose]:
         b = s.pos("book")
         q0 = s.joints["book"][0]
-        q1 = 0.5 if unfold else 2.5  # turn the leaf this far, slowly (a fast turn slips out of the pinch)
+        q1 = 0.5 if unfold else 2.6  # turn the leaf this far, slowly (a fast turn slips out of the pinch)
         pinch = np.array([0.0, 0.0, -0.006])  # the pads' middle, a little below the grasp point's nominal height
-        k0 = b + book_knob(knob_book, q0) + pinch
+        k0 = b + book_knob(knob_book, q0, knob_under=under) + pinch
         keys = [KeyPose(0.14, k0, OPEN), KeyPose(0.3, k0, 0.0), KeyPose(0.36, k0, 0.0)]
         n = 8
         for i in range(1, n + 1):
             q = q0 + (q1 - q0) * i / n
-            keys.append(KeyPose(0.36 + 0.46 * i / n, b + book_knob(knob_book, q) + pinch, 0.0))
+            keys.append(KeyPose(0.36 + 0.46 * i / n, b + book_knob(knob_book, q, knob_under=under) + pinch, 0.0))
         # then on along the turn while the fingers ease open (0.3: the knob slips free near the end)
-        keys.append(KeyPose(0.95, b + book_knob(knob_book, q1 + 0.15 * np.sign(q1 - q0)) + pinch, 0.3))
+        keys.append(KeyPose(0.95, b + book_knob(knob_book, q1 + 0.15 * np.sign(q1 - q0), knob_under=under) + pinch, 0.3))
         return keys
 
     def success(r, s: Scene) -> bool:
@@ -88,10 +93,11 @@ def fold(task_id: int, template: str, unfold: bool, partner: int) -> TaskSpec:
 
     text = (f"the book, closed at the start (hinge > {FOLDED_MIN} rad), ends open flat (hinge < {FLAT_MAX} rad)" if unfold
             else f"the open book (hinge < {FLAT_MAX} rad) ends folded shut: hinge angle > {FOLDED_MIN} rad")
-    joints = ((2.8, 2.82),) if unfold else ((0.0, 0.02),)  # closed: the leaf rests on its knob
+    joints = ((math.pi - 0.07, math.pi - 0.05),) if unfold else ((0.0, 0.02),)
     layout = {"book": Placement(x=(0.42, 0.5), y=(-0.08, 0.06), joints=joints)}
-    return TaskSpec(task_id, template, "articulated", (BOOK,), layout,
-                    Start("book", (0.09, 0.0, 0.08), OPEN), script, success, text, partner=partner, graspable=False,
+    hand = (0.09, 0.0, 0.08) if not unfold else (-0.09, 0.0, 0.09)  # above the knob
+    return TaskSpec(task_id, template, "articulated", (knob_book,), layout,
+                    Start("book", hand, OPEN), script, success, text, partner=partner, graspable=False,
                     probe=joint_probe("book"))
 
 
@@ -99,8 +105,5 @@ TASKS = [
     drawer(46, "Opening something", True, 5),
     drawer(5, "Closing something", False, 46),
     fold(14, "Folding something", False, 172),
-]
-# Not registered yet: their oracles do not reach the predicate reliably (see the module's notes).
-PENDING = [
     fold(172, "Unfolding something", True, 14),
 ]

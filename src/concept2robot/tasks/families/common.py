@@ -34,7 +34,7 @@ def still(r: EpisodeRecord, name: str, tol: float = 0.004) -> bool:
 
 def up_cos(r: EpisodeRecord, name: str, k: int = -1) -> float:
     """Cosine between the object's z axis and world up at step k."""
-    x, y, z, w = r.object_poses[k, r.index(name), 3:]
+    x, y = r.object_poses[k, r.index(name), 3:5]
     return float(1 - 2 * (x * x + y * y))
 
 

@@ -11,7 +11,7 @@ from ...sim.assets import open_box
 from ...sim.world import TABLE_TOP_Z, ObjectSpec
 from .. import predicates as P
 from ..spec import KeyPose, Placement, Scene, Start, TaskSpec
-from .common import bottom_at_release, on_table, release_step, still, up_cos, up_cos_all
+from .common import bottom_at_release, on_table, release_step, still
 from .tabletop import BLOCK
 
 WALL = 0.006
@@ -68,7 +68,7 @@ def into(task_id: int, template: str, drop: bool, partner: int | None = None) ->
 
 def does_not_fit(task_id: int, template: str) -> TaskSpec:
     def script(s: Scene) -> list[KeyPose]:
-        a, b = s.pos("block"), s.pos("cup")
+        b = s.pos("cup")
         rim = b[2] + s.half("cup")[2]
         over = [b[0], b[1], rim + s.half("block")[2] + 0.03]
         press = [b[0], b[1], rim + s.half("block")[2] - 0.004]
@@ -138,7 +138,7 @@ def pull_out(task_id: int, template: str) -> TaskSpec:
         return [KeyPose(0.6, s.hand_start + [0, 0, 0.1], 0.0)]
 
     def success(r, s: Scene) -> bool:
-        a, b = r.positions("bar"), r.positions("cup")
+        a = r.positions("bar")
         start_in = a[0, 2] - s.half("bar")[2] < rim_z(r, s, "cup", 0)
         out = a[-1, 2] - s.half("bar")[2] > rim_z(r, s, "cup") + 0.005
         return bool(start_in and out and P.held_throughout(r, "bar") and np.linalg.norm(P.displacement(r, "cup")) < 0.02)
@@ -213,7 +213,7 @@ def covered(r, s: Scene, k: int) -> bool:
 
 def cover(task_id: int, template: str, uncover: bool, partner: int | None = None) -> TaskSpec:
     def script(s: Scene) -> list[KeyPose]:
-        t, c = s.pos("token"), s.pos("cover")
+        t = s.pos("token")
         if uncover:
             up = s.hand_start + [0, 0, 0.07]
             spot = np.array([t[0], t[1] + 0.16 * (1 if t[1] < 0 else -1), s.hand_start[2]])

@@ -15,7 +15,7 @@ from ...sim.assets import ramp, ramp_surface_z
 from ...sim.world import TABLE_TOP_Z, ObjectSpec, quat_yaw
 from .. import predicates as P
 from ..spec import KeyPose, Placement, Scene, Start, TaskSpec
-from .common import release_step, still, up_cos
+from .common import release_step, still
 from .tabletop import FINGER_HALF_X, FINGER_HALF_Y
 
 BALL = ObjectSpec("ball", "sphere", (0.025,), (0.9, 0.3, 0.2, 1.0), mass=0.08, friction=0.5, rolling_friction=0.0003,

@@ -1,17 +1,19 @@
 """Handling things with other things: lifting or tilting a held board with a block on it (29, 156,
-157), plugging a peg into a socket (49), wiping tokens off a plate (173), pouring balls out of a
-dish (62), scooping a ball up with a scoop (123), throwing a block (151) or throwing it against a
-wall (152).
+157), plugging a peg into a socket (49), wiping crumbs off a plate (173), pouring balls out of a
+dish (62) or into a small cup until it overflows (60), scooping a marble up with a scoop whose lip
+slides under it where it rests against a rail (123), throwing a block (151) or throwing it against
+a wall (152), and sliding a brick in under a low bridge (118).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ...sim.assets import Box, compound, open_box, socket
+from ...sim.assets import Box, compound, open_box, rail, socket
+from ...sim.assets import scoop as scoop_asset
 from ...sim.world import TABLE_TOP_Z, ObjectSpec
 from .. import predicates as P
 from ..spec import KeyPose, Placement, Scene, Start, TaskSpec
-from .common import contact_probe, on_table, release_step, still, touch_steps, up_cos_all
+from .common import contact_probe, on_table, release_step, touch_steps, up_cos_all
 
 DT = 1.0 / 24.0  # seconds per control step
 
@@ -134,8 +136,6 @@ WIPE_LAYOUT = {"plate": Placement(x=(0.46, 0.52), y=(-0.08, 0.04)),
 
 
 def wipe(task_id: int, template: str) -> TaskSpec:
-    d = np.array([0.0, 1.0, 0.0])
-
     def script(s: Scene) -> list[KeyPose]:
         p = s.pos("plate")
         z = TABLE_TOP_Z + 0.01 + 0.017  # fingertips 6 mm above the plate
@@ -203,27 +203,70 @@ def pour_out(task_id: int, template: str) -> TaskSpec:
                     "outside it and lower than it; the dish is never let go")
 
 
-SCOOP = open_box("scoop", (0.07, 0.06), 0.03, wall=0.005, floor=0.004, rgba=(0.3, 0.6, 0.8, 1.0), mass=0.1,
-                 open_side="-x")
+CUPLET = open_box("cup", (0.03, 0.03), 0.03, wall=0.004, floor=0.004, rgba=(0.92, 0.92, 0.9, 1.0), mass=0.3)
+OVERFLOW_LAYOUT = {"dish": POUR_LAYOUT["dish"],
+                   "cup": Placement(x=(0.07, 0.07), y=(0.0, 0.0), relative_to="dish"),
+                   **{k: v for k, v in POUR_LAYOUT.items() if k.startswith("pebble")}}
+
+
+def in_cup(r, s: Scene, ball: str, k: int = -1) -> bool:
+    """The ball's centre is within the cup's inner walls and below its rim."""
+    a, c = r.positions(ball)[k], r.positions("cup")[k]
+    inner = s.half("cup")[:2] - 0.004
+    return bool(np.all(np.abs(a[:2] - c[:2]) < inner) and a[2] < c[2] + s.half("cup")[2])
+
+
+def pour_over(task_id: int, template: str) -> TaskSpec:
+    def script(s: Scene) -> list[KeyPose]:
+        return pour_out(0, "").script(s)
+
+    def success(r, s: Scene) -> bool:
+        inside = [in_cup(r, s, f"pebble{i}") for i in range(3)]
+        cups = r.positions("cup")
+
+        def came_to_cup(name: str) -> bool:  # it fell at the cup: within 4 cm of its axis at some step
+            return bool((np.linalg.norm(r.positions(name)[:, :2] - cups[:, :2], axis=1) < 0.04).any())
+
+        spilled = [not inside[i] and not in_dish(r, s, f"pebble{i}") and r.positions(f"pebble{i}")[-1, 2] < 0.02
+                   and came_to_cup(f"pebble{i}") for i in range(3)]
+        started = all(in_dish(r, s, f"pebble{i}", 0) for i in range(3))
+        return bool(started and any(inside) and any(spilled) and P.held_throughout(r, "dish")
+                    and np.linalg.norm(P.displacement(r, "cup")) < 0.02)
+
+    return TaskSpec(task_id, template, "pour", (DISH, CUPLET) + PEBBLES, OVERFLOW_LAYOUT,
+                    Start("dish", DISH_GRIP, 0.0, hold=True), script, success,
+                    "balls are poured from the held dish into the small cup (room for one ball) until it overflows: at "
+                    "the end a ball is in the cup (below its rim) and another ball that came within 4 cm of the cup's "
+                    "axis ends on the table outside it; the dish is never let go and the cup stays put (< 2 cm)")
+
+
+SCOOP = scoop_asset("scoop", inner=(0.07, 0.06), height=0.03, lip=0.025)
 MARBLE = ObjectSpec("marble", "sphere", (0.014,), (0.95, 0.3, 0.2, 1.0), mass=0.02, friction=0.5, rolling_friction=0.0005)
-SCOOP_LAYOUT = {"scoop": Placement(x=(0.52, 0.56), y=(-0.08, 0.06), lift=0.0),
-                "marble": Placement(x=(-0.1, -0.09), y=(-0.004, 0.004), relative_to="scoop")}
+RAIL = rail("rail", length=0.14, bar=(0.02, 0.025), clearance=0.0065)
+SCOOP_LAYOUT = {"scoop": Placement(x=(0.52, 0.56), y=(-0.08, 0.06)),
+                "marble": Placement(x=(-0.1, -0.09), y=(-0.004, 0.004), relative_to="scoop"),
+                "rail": Placement(x=(-0.025, -0.025), y=(0.0, 0.0), relative_to="marble")}
 SCOOP_GRIP = (0.02, 0.0, 0.01)
 
 
 def scoop(task_id: int, template: str) -> TaskSpec:
     def script(s: Scene) -> list[KeyPose]:
+        # slide the lip under the marble, which rests against the rail (the lip passes under the rail), then
+        # back off with the open side tipped up so the marble rolls in, and lift
         h, m, sc = s.hand_start, s.pos("marble"), s.pos("scoop")
-        under = h + [m[0] - sc[0] + 0.01, 0, 0.002]  # slide the scoop's open side under the marble
-        return [KeyPose(0.4, under, 0.0), KeyPose(0.72, under + [0.0, 0, 0.09], 0.0, [0.0, 0.12, 0.0])]
+        edge = sc[0] - s.half("scoop")[0]
+        under = h + [m[0] - edge - 0.045, 0, 0.0]
+        return [KeyPose(0.3, under, 0.0), KeyPose(0.35, under, 0.0, [0, 0.15, 0]),
+                KeyPose(0.45, under + [0.035, 0, 0.004], 0.0, [0, 0.3, 0]),
+                KeyPose(0.8, under + [0.04, 0, 0.09], 0.0, [0.0, 0.12, 0.0])]
 
     def success(r, s: Scene) -> bool:
         a = r.positions("marble")[-1]
         return bool(in_scoop(r, s, -1) and a[2] - s.half("marble")[0] > 0.05 and not P.touched(r, "marble")
                     and P.held_throughout(r, "scoop"))
 
-    return TaskSpec(task_id, template, "scoop", (SCOOP, MARBLE), SCOOP_LAYOUT, Start("scoop", SCOOP_GRIP, 0.0, hold=True),
-                    script, success,
+    return TaskSpec(task_id, template, "scoop", (SCOOP, MARBLE, RAIL), SCOOP_LAYOUT,
+                    Start("scoop", SCOOP_GRIP, 0.0, hold=True), script, success,
                     "the held scoop is slid under the marble and lifted: at the end the marble lies in the scoop more "
                     "than 5 cm above the table; the hand itself never touches the marble")
 
@@ -305,7 +348,7 @@ UNDER_LAYOUT = {"bridge": Placement(x=(0.46, 0.5), y=(-0.08, 0.04)),
 
 def under(task_id: int, template: str) -> TaskSpec:
     def script(s: Scene) -> list[KeyPose]:
-        b, h = s.pos("bridge"), s.hand_start
+        b = s.pos("bridge")
         edge = b[0] + s.half("bridge")[0]
         z = TABLE_TOP_Z + s.half("brick")[2] + 0.004
         inside = np.array([edge + 0.014 + 0.004, b[1], z])  # the fingers stop just outside the plate's edge
@@ -336,8 +379,8 @@ TASKS = [
     plug_in(49, "Plugging something into something"),
     wipe(173, "Wiping something off of something"),
     pour_out(62, "Pouring something out of something"),
+    pour_over(60, "Pouring something into something until it overflows"),
+    scoop(123, "Scooping something up with something"),
     throw(151, "Throwing something", False),
     throw(152, "Throwing something against something", True),
 ]
-# Not registered yet: the scoop's edge pushes the marble away instead of sliding under it.
-PENDING = [scoop(123, "Scooping something up with something")]

@@ -15,9 +15,8 @@ from ...sim.assets import bevelled_platform
 from ...sim.world import TABLE_TOP_Z, ObjectSpec, SimConfig
 from .. import predicates as P
 from ..spec import KeyPose, Placement, Scene, Start, TaskSpec
-from .common import (bottom_at_release, contact_probe, on_table, on_top_of, release_step, still, top_z,
-                     touch_steps, up_cos)
-from .tabletop import CUBE, FINGER_HALF_X, FINGER_HALF_Y, rest_z
+from .common import contact_probe, on_table, on_top_of, release_step, still, top_z, touch_steps, up_cos
+from .tabletop import CUBE, FINGER_HALF_Y, rest_z
 
 _cfg = SimConfig()
 TABLE_RIGHT_EDGE = _cfg.table_center_xy[1] + _cfg.table_half_extents[1]  # y of the table's right edge (0.6 m)
@@ -221,11 +220,16 @@ def upside_down(task_id: int, template: str) -> TaskSpec:
     d = np.array([0.0, 1.0, 0.0])
 
     def script(s: Scene) -> list[KeyPose]:
+        # two tumbles: push the cube's upper half along +y until it rolls onto its side, lift the hand back
+        # over, push again until it rolls onto its top; the second push starts where one roll (plus the
+        # slide measured for this cube: 7 cm in all) has carried it
         c, h = s.pos("die"), s.half("die")
-        side = np.array([c[0], c[1] - h[1] - FINGER_HALF_Y - 0.02, c[2] + 0.028])
-        return [KeyPose(0.15, side + [0, 0, 0.06], 0.0), KeyPose(0.25, side, 0.0),
-                KeyPose(0.55, side + d * 0.09, 0.0), KeyPose(0.6, side + d * 0.09 + [0, 0, 0.04], 0.0),
-                KeyPose(0.68, side + d * 0.11 + [0, 0, 0.0], 0.0), KeyPose(0.85, side + d * 0.2, 0.0)]
+        side = np.array([c[0], c[1] - h[1] - FINGER_HALF_Y - 0.02, c[2] + 0.015])
+        side2 = np.array([c[0], c[1] + 0.07 - h[1] - FINGER_HALF_Y - 0.025, c[2] + 0.025])
+        up = [0, 0, 0.035]
+        return [KeyPose(0.06, side + [0, 0, 0.04], 0.0), KeyPose(0.1, side, 0.0), KeyPose(0.3, side + d * 0.15, 0.0),
+                KeyPose(0.36, side + d * 0.15 + up, 0.0), KeyPose(0.46, side2 + up, 0.0), KeyPose(0.56, side2, 0.0),
+                KeyPose(0.84, side2 + d * 0.15, 0.0), KeyPose(0.96, side2 + d * 0.15 + [0, 0, 0.05], 0.0)]
 
     def success(r, s: Scene) -> bool:
         return bool(not P.ever_held(r, "die") and up_cos(r, "die") < -0.9 and on_table(r, s, "die"))
@@ -269,6 +273,5 @@ TASKS = [
     topple(158, "Tipping something over", False),
     topple(57, "Poking something so that it falls over", True),
     lay_on_side(21, "Laying something on the table on its side, not upright"),
+    upside_down(164, "Turning something upside down"),
 ]
-# Not registered yet: the oracle's tumble does not turn the cube over twice reliably.
-PENDING = [upside_down(164, "Turning something upside down")]

@@ -1,0 +1,43 @@
+"""A short real stage-1 run: trains, checkpoints, resumes where it stopped, evaluates."""
+import json
+
+import pytest
+
+from concept2robot.cli import main
+from concept2robot.learn.single_task import load_policy
+
+
+def test_train_resume_eval(tmp_path, capsys):
+    run = tmp_path / "run"
+    args = ["train", "single", "--task", "45", "--reward", "success", "--warmup", "8", "--eval-every", "16",
+            "--eval-episodes", "4", "--workers", "1", "--out", str(run), "--json"]
+    assert main(args + ["--episodes", "16"]) == 0
+    first = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert first["episodes"] == 16
+    for name in ("config.json", "last.pt", "best.pt", "replay.npz", "metrics.jsonl"):
+        assert (run / name).exists(), name
+    assert main(args + ["--episodes", "32"]) == 0  # resumes, does not restart
+    second = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert second["episodes"] == 32 and len(second["curve"]) == 2
+    assert [c["episode"] for c in second["curve"]] == [16, 32]
+    learner, ckpt = load_policy(run, "last")
+    assert ckpt["state"]["stage"] == "forces" and learner.episodes == 32
+    assert main(["eval", "--policy", str(run), "--episodes", "4", "--workers", "1", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert res["task"] == 45 and res["episodes"] == 4 and 0.0 <= res["success_rate"] <= 1.0
+
+
+def test_changed_config_is_refused(tmp_path, capsys):
+    run = tmp_path / "run"
+    base = ["train", "single", "--task", "45", "--reward", "success", "--warmup", "4", "--eval-every", "8",
+            "--eval-episodes", "2", "--workers", "1", "--episodes", "8", "--out", str(run), "--json"]
+    assert main(base) == 0
+    assert main(base[:-3] + ["--seed", "3", "--out", str(run)]) == 2
+    assert "different config" in capsys.readouterr().err
+
+
+def test_missing_checkpoint_and_classifier_errors(tmp_path, capsys):
+    assert main(["eval", "--policy", str(tmp_path / "nothing"), "--episodes", "2"]) == 2
+    assert "no checkpoint" in capsys.readouterr().err
+    assert main(["train", "single", "--task", "93", "--reward", "video", "--out", str(tmp_path / "r")]) == 2
+    assert "needs --classifier" in capsys.readouterr().err

@@ -67,9 +67,7 @@ def _randomise_objects(spec, rng: np.random.Generator):
 
 
 def _time_warp(keys, factor: float):
-    from ..tasks.spec import KeyPose
-
-    return [KeyPose(min(0.9, k.t * factor), k.pos, k.opening) for k in keys]
+    return [replace(k, t=min(0.9, k.t * factor)) for k in keys]
 
 
 _STATE: dict = {}

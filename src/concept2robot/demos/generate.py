@@ -60,7 +60,7 @@ def _randomise_objects(spec, rng: np.random.Generator):
             new = replace(obj, size=(float(obj.size[0] * rng.uniform(0.85, 1.12)),), rgba=rgba)
             kind = "ball"
         else:
-            new, kind = replace(obj, rgba=rgba), "object"
+            new, kind = replace(obj, rgba=rgba), obj.name.replace("_", " ")
         objects.append(new)
         words[obj.name] = f"{colour} {kind}"
     return replace(spec, objects=tuple(objects)), words

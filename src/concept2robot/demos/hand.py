@@ -13,10 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
-from ..sim.geometry import down_quat
+from ..sim.geometry import matrix_to_quat, quat_to_matrix
 from ..sim.world import World
 
 DRIVE_FORCE = 60.0  # N: a compliant arm, so a quick poke does not fling objects across the table
+
+TOOL_DOWN = np.diag([1.0, -1.0, -1.0])  # the Panda's tool frame when its hand points down (palm frame = I)
 
 SKIN_TONES = [
     (0.98, 0.84, 0.72), (0.93, 0.76, 0.62), (0.85, 0.65, 0.5), (0.72, 0.52, 0.38),
@@ -98,8 +100,6 @@ class HandActor:
         pb.changeConstraint(self._drive, maxForce=DRIVE_FORCE, physicsClientId=c)
         self._grasp: int | None = None
         self.holding: str | None = None
-        self._orn = down_quat(0.0)
-        self._palm_rot = np.eye(3)
 
     # --- placement ------------------------------------------------------------------------------
     def place(self, grasp_point: np.ndarray, hold: str | None = None) -> None:
@@ -118,13 +118,16 @@ class HandActor:
 
     # --- the actor interface ----------------------------------------------------------------------
     def pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """Grasp point and the orientation of the Panda's tool frame (pointing down), for parity."""
-        pos, _ = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.world.client)
-        return np.asarray(pos) + self.grasp_offset, self._orn
+        """Grasp point and orientation expressed as the Panda's tool frame would be, for parity."""
+        pos, orn = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.world.client)
+        r = quat_to_matrix(orn)
+        return np.asarray(pos) + r @ self.grasp_offset, matrix_to_quat(r @ TOOL_DOWN)
 
     def drive(self, pos: np.ndarray, rot: np.ndarray, vel: np.ndarray) -> None:
-        palm = np.asarray(pos) - self.grasp_offset
-        pb.changeConstraint(self._drive, jointChildPivot=palm.tolist(), jointChildFrameOrientation=[0, 0, 0, 1],
+        """Drag the palm so the grasp point reaches ``pos`` with the tool orientation ``rot``."""
+        r = np.asarray(rot) @ TOOL_DOWN.T
+        palm = np.asarray(pos) - r @ self.grasp_offset
+        pb.changeConstraint(self._drive, jointChildPivot=palm.tolist(), jointChildFrameOrientation=matrix_to_quat(r).tolist(),
                             maxForce=DRIVE_FORCE, physicsClientId=self.world.client)
 
     def set_opening(self, opening: float) -> None:
@@ -137,13 +140,9 @@ class HandActor:
         if not is_open and self._open:
             self._close_on_nearby()  # take hold before the fingers become solid again
         if is_open != self._open:
-            # pairwise filters: PyBullet's group masks did not reliably reach every link (measured)
-            for name, body in self.world.objects.items():
-                if name != self.holding:
-                    for link in range(self._n_fingers):
-                        pb.setCollisionFilterPair(self.body, body, link, -1, int(not is_open),
-                                                  physicsClientId=self.world.client)
             self._open = is_open
+            # pairwise filters: PyBullet's group masks did not reliably reach every link (measured)
+            self._set_collisions(self.holding is None)
 
     def update_grasp(self, opening: float) -> None:
         """Release when opened; take hold only at the moment of closing (see ``set_opening``), so
@@ -173,19 +172,24 @@ class HandActor:
         self._grasp = pb.createConstraint(self.body, -1, body, -1, pb.JOINT_FIXED, [0, 0, 0], rel_pos, [0, 0, 0],
                                           parentFrameOrientation=rel_orn, physicsClientId=c)
         pb.changeConstraint(self._grasp, maxForce=60.0, physicsClientId=c)
-        self._set_collisions(body, False)
         self.holding = name
+        self._set_collisions(False)
 
     def release(self) -> None:
         if self._grasp is not None:
             pb.removeConstraint(self._grasp, physicsClientId=self.world.client)
-            self._set_collisions(self.world.objects[self.holding], True)
-        self._grasp = None
+            self._grasp = None
+            self.holding = None
+            self._set_collisions(True)
         self.holding = None
 
-    def _set_collisions(self, body: int, enable: bool) -> None:
-        for link in range(-1, self._n_links if not (enable and self._open) else 0):
-            pb.setCollisionFilterPair(self.body, body, link, -1, int(enable), physicsClientId=self.world.client)
+    def _set_collisions(self, enable: bool) -> None:
+        """While holding, the hand touches nothing (the held object does the work, and fingers that
+        pass through a held cup must not stir its contents); otherwise palm always, fingers if closed."""
+        for body in self.world.objects.values():
+            for link in range(-1, self._n_links):
+                on = enable and (link == -1 or not self._open)
+                pb.setCollisionFilterPair(self.body, body, link, -1, int(on), physicsClientId=self.world.client)
 
     def touches(self, body: int) -> bool:
         return bool(pb.getContactPoints(self.body, body, physicsClientId=self.world.client))

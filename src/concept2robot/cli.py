@@ -14,7 +14,7 @@ COMMAND_MODULES = ["tasks", "bench", "demos", "classifier", "train", "evaluate",
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="c2r", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="c2r", description="concept2robot: learn manipulation concepts from instructions and demonstration videos")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         try:

@@ -1,47 +1,93 @@
-"""`c2r demo`: the most complete end-to-end job the project can run on its embedded default.
+"""`c2r demo`: the whole pipeline on a small preset (what `make demo` runs).
 
-Today: the environment throughput benchmark, then every task's oracle executed once, checked
-by its success predicate and written as a video (the robot doing each of the suite's tasks).
+1. environment throughput (a short `c2r bench env`);
+2. demonstration videos by the non-robot hand for two mirror tasks (93 / 94);
+3. a compact video classifier trained on them (the learned reward);
+4. stage 1 on task 93 from that video reward alone (DDPG + CEM, a few hundred episodes);
+5. evaluation of the policy by the task's success predicate, and videos of the oracle and of
+   the learned policy. Every step writes into --out and resumes if re-run.
 """
 from __future__ import annotations
 
 import json
 import os
+import time
 
 
 def register(sub) -> None:
-    p = sub.add_parser("demo", help="end-to-end demo on the embedded default (make demo)")
+    p = sub.add_parser("demo", help="the whole pipeline on a small preset (make demo)")
     p.add_argument("--out", default="runs/demo")
-    p.add_argument("--episodes", type=int, default=10, help="episodes for the throughput benchmark")
-    p.add_argument("--tasks", nargs="*", default=None, help="task ids to film (default: all)")
+    p.add_argument("--task", type=int, default=93)
+    p.add_argument("--partner", type=int, default=94)
+    p.add_argument("--demos-per-task", type=int, default=16)
+    p.add_argument("--classifier-epochs", type=int, default=12)
+    p.add_argument("--episodes", type=int, default=300, help="stage-1 training episodes")
+    p.add_argument("--workers", type=int, default=2)
     p.set_defaults(func=cmd_demo)
 
 
 def cmd_demo(args) -> int:
-    from tqdm import tqdm
-
+    from ..demos.generate import DemoConfig, generate
     from ..demos.video_io import write_video
     from ..envs.pool import EpisodePool, Job
-    from ..tasks.registry import all_tasks, get_task
-    from .bench import run_episodes, reference_style_episode
+    from ..learn.ddpg import DDPGConfig
+    from ..learn.single_task import InitialScenes, SingleTaskConfig, load_policy, train_single
+    from ..rewards.training import evaluate_classifier, train_classifier
+    from .bench import reference_style_episode, run_episodes
 
-    os.makedirs(args.out, exist_ok=True)
-    print("1/2 throughput benchmark")
-    ours = run_episodes(93, args.episodes, 1, 1)
+    out = args.out
+    os.makedirs(out, exist_ok=True)
+    report: dict = {}
+    t0 = time.perf_counter()
+    print("1/5 environment throughput")
+    ours = run_episodes(args.task, 8, 1, 1)
     ref = reference_style_episode(2)
-    print(f"    {ours['episodes_per_s']:.2f} episodes/s ({ours['frames_per_episode']} frames each) vs "
-          f"reference-style {ref['episodes_per_s']:.2f}: {ours['episodes_per_s'] / ref['episodes_per_s']:.1f}x")
-    specs = [get_task(t) for t in args.tasks] if args.tasks else all_tasks()
-    print(f"2/2 filming the oracle of {len(specs)} tasks into {args.out}/")
-    summary = []
+    report["throughput"] = {"episodes_per_s": ours["episodes_per_s"], "reference_episodes_per_s": ref["episodes_per_s"],
+                            "speedup": ours["episodes_per_s"] / ref["episodes_per_s"]}
+    print(f"    {ours['episodes_per_s']:.2f} episodes/s, {report['throughput']['speedup']:.1f}x the reference-style episode")
+
+    print("2/5 demonstration videos (non-robot hand)")
+    data = os.path.join(out, "demos")
+    stats = generate(data, [args.task, args.partner], DemoConfig(per_task=args.demos_per_task, workers=args.workers))
+    report["demos"] = stats
+
+    print("3/5 video classifier")
+    ckpt = os.path.join(out, "classifier.pt")
+    train_classifier(data, "compact", ckpt, epochs=args.classifier_epochs, seed=0, num_threads=1)
+    ev = evaluate_classifier(data, ckpt, split="validation")
+    report["classifier"] = {"heldout_top1": ev["top1"], "clips": ev["clips"]}
+    print(f"    held-out top-1 {ev['top1']:.2f} on {ev['clips']} clips")
+
+    print(f"4/5 stage 1 on task {args.task} from the video reward")
+    run = os.path.join(out, f"policy_{args.task}")
+    cfg = SingleTaskConfig(task=args.task, reward="video", classifier=ckpt, episodes=args.episodes,
+                           eval_every=max(50, args.episodes // 3), eval_episodes=10, checkpoint_every=50,
+                           workers=args.workers, updates_per_episode=0.5,
+                           ddpg=DDPGConfig(warmup_episodes=min(100, args.episodes // 3), batch_size=32,
+                                           noise_decay_episodes=args.episodes))
+    summary = train_single(cfg, run)
+    report["stage1"] = {k: summary[k] for k in ("final_success", "best_success", "episodes", "curve")}
+
+    print("5/5 videos of the oracle and the learned policy")
+    learner, _ = load_policy(run, "best")
+    scenes = InitialScenes(args.task)
+    image = scenes.images([7])
+    action = learner.act(image, [learner_instruction(args.task)], explore=False)[0]
+    scenes.close()
     with EpisodePool(workers=1, render_every=1) as pool:
-        for res in tqdm(pool.map([Job(s.id, 0, "oracle") for s in specs]), total=len(specs), unit="task"):
-            path = os.path.join(args.out, f"task{res.job.task:03d}_oracle.mp4")
-            write_video(path, res.record.frames, fps=24)
-            summary.append({"task": res.job.task, "template": get_task(res.job.task).template,
-                            "success": res.success, "video": path})
-    with open(os.path.join(args.out, "summary.json"), "w") as fh:
-        json.dump({"throughput": ours, "reference": ref, "tasks": summary}, fh, indent=1)
-    ok = sum(s["success"] for s in summary)
-    print(f"oracle succeeded on {ok}/{len(summary)} tasks; videos and summary.json in {args.out}/")
+        oracle, policy = pool.run([Job(args.task, 7, "oracle"), Job(args.task, 7, action)])
+    write_video(os.path.join(out, "oracle.mp4"), oracle.record.frames, fps=24)
+    write_video(os.path.join(out, "policy.mp4"), policy.record.frames, fps=24)
+    report["policy_episode_success"] = policy.success
+    report["seconds"] = time.perf_counter() - t0
+    with open(os.path.join(out, "report.json"), "w") as fh:
+        json.dump(report, fh, indent=1)
+    print(f"done in {report['seconds']:.0f} s: classifier top-1 {ev['top1']:.2f}, policy success "
+          f"{summary['best_success']:.2f} (best eval), report and videos in {out}/")
     return 0
+
+
+def learner_instruction(task: int) -> str:
+    from ..tasks.registry import get_task
+
+    return get_task(task).template

@@ -34,10 +34,20 @@ def score_records(reward: RewardLike | None, records: list[EpisodeRecord]) -> np
 class TaskEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 24}
 
-    def __init__(self, task: int | str = 93, reward: RewardLike | None = None, render_every: int = 1,
+    def __init__(self, task: int | str = 93, reward: RewardLike | str | None = None, render_every: int = 1,
                  goal_only: bool = False, controller: str = "osc", world: World | None = None,
-                 render_mode: str | None = None):
+                 render_mode: str | None = None, classifier: str | None = None, reward_transform: str = "prob"):
+        """``reward``: None or "success" (the predicate, 0/1), "video" / "image" (a classifier
+        checkpoint given as ``classifier``), or any RewardModel / callable on a record."""
         super().__init__()
+        if reward == "success":
+            reward = None
+        elif reward in ("video", "image"):
+            if classifier is None:
+                raise ValueError(f"reward={reward!r} needs classifier=<checkpoint path>")
+            from ..rewards.reward import make_reward
+
+            reward = make_reward(reward, ckpt=classifier, transform=reward_transform)
         self.spec_task = get_task(task)
         self.model = TrajectoryModel(goal_only=goal_only)
         self.world = world or World(SimConfig(controller=controller))

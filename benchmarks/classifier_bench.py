@@ -103,7 +103,7 @@ def main() -> None:
         succ = np.array([r.success for r in episodes])
         fidelity[task] = roc_auc(p_task[succ], p_task[~succ])
         per_task[task] = {"robot_top1": float(top1.mean()) if n_or else None,
-                          "heldout_top1": heldout["per_class"].get(str(task), heldout["per_class"].get(task)),
+                          "heldout_top1": heldout.get("per_class_id", {}).get(str(task)),
                           "fidelity_auc": fidelity[task], "positives": int(succ.sum()), "negatives": int((~succ).sum()),
                           "demo_yield": demo_yield.get(str(task), {}).get("yield")}
         print(f"task {task}: robot top-1 {per_task[task]['robot_top1']}, AUC {fidelity[task]}", flush=True)

@@ -114,6 +114,7 @@ def test_compact_classifier_learns_the_tiny_set(trained, data):
     result = evaluate_classifier(data, ckpt, "validation")
     assert result["clips"] == 12 and result["top1"] >= 0.9 and result["top5"] >= result["top1"]
     assert set(result["per_class"]) == {load_labels().template(c) for c in CLASS_IDS}
+    assert set(result["per_class_id"]) == {str(c) for c in CLASS_IDS}
     png = result["confusion_png"]
     assert png and open(png, "rb").read(8) == b"\x89PNG\r\n\x1a\n"
     assert list(ckpt.parent.glob("compact_tb/events.out.tfevents.*"))  # TensorBoard logs

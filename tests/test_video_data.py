@@ -186,7 +186,7 @@ def test_corrupt_and_missing_videos_are_skipped_and_counted(root, tmp_path):
     with pytest.warns(UserWarning, match="missing"):
         ds = SthSthDataset(bad, "validation", 4, 32, True)
     for _ in range(2):
-        loader = torch.utils.data.DataLoader(ds, batch_size=4, num_workers=2, collate_fn=collate_clips)
+        loader = torch.utils.data.DataLoader(ds, batch_size=4, num_workers=2, collate_fn=collate_clips, timeout=60)
         assert sum(len(b[1]) for b in loader if b is not None) == 7
     assert ds.skipped == 2 and set(ds.skipped_ids) == {corrupt_id, missing_id}
 

@@ -142,7 +142,9 @@ def read_video(path: str | os.PathLike, max_frames: int | None = None, strict: b
             if container.duration and stream.average_rate:
                 expected = container.duration / 1e6 * float(stream.average_rate)
             for frame in container.decode(stream):
-                frames.append(frame.to_ndarray(format="rgb24"))
+                # threads=1: swscale slice threads deadlock in DataLoader workers forked from a
+                # process that already decoded (and 160x120 frames gain nothing from them)
+                frames.append(frame.to_ndarray(format="rgb24", threads=1))
                 if max_frames is not None and len(frames) >= max_frames:
                     break
     except VideoDecodeError:

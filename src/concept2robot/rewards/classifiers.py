@@ -3,21 +3,25 @@
 All take a normalised clip (B, 3, T, H, W) and return logits (B, 174); the image classifier reads
 only the clip's first and last frame, so the same data pipeline trains and scores every model.
 
-CPU default: :class:`CompactVideoCNN` on 16 frames of 64x64 (``DEFAULT_CLIPS["compact"]``). Measured
-on this 2-core CPU (torch 2.14, 2 threads, forward only, batch 16, per clip):
+CPU default: :class:`CompactVideoCNN` on 16 frames of 64x64 (``DEFAULT_CLIPS["compact"]``).
+Forward cost per clip, no grad, on this 2-core CPU (torch 2.14; best of 3; the machine was shared
+with other jobs, load 2.5-5, so treat these as upper bounds; re-measure with
+``python -m concept2robot.rewards.classifiers``):
 
-    compact   16x64x64    ~3 ms     (16x84x84: ~5 ms)
-    model3d   72x84x84    ~0.9 s    the reference's 20BN model, 3x72x84x84 input
-    r3d_18    16x112x112  ~0.2 s
-    r2plus1d  16x112x112  ~0.45 s
-    image_resnet18  2x84x84  ~10 ms;  image_compact 2x64x64 ~0.5 ms
+    arch            clip          1 thread    2 threads
+    compact         16x64x64      7 ms        2.2-13 ms (batch 16; 16x84x84 costs ~2.8x more)
+    image_compact   2x64x64       0.6 ms      0.9 ms    (batch 16)
+    image_resnet18  2x84x84       11 ms       8-24 ms   (batch 16)
+    model3d         72x84x84      0.58 s      0.47-0.8 s (batch 2; the reference's input size)
+    r3d_18          16x112x112    0.59 s      0.5-0.9 s (batch 2)
+    r2plus1d_18     16x112x112    1.2 s       1.2-1.5 s (batch 2)
 
-(re-measure with ``python -m concept2robot.rewards.classifiers``). A reward call scores a whole
-batch of episodes, so the compact model keeps reward cost far below the ~1 s the simulator needs
-to render an episode; the reference model3D would cost about as much as the simulation itself
-per episode and is the option for GPU users. 64x64 rather than 84x84 because the scene is a
-160x120 render in which the moving object spans ~15-30 pixels: 64 pixels still resolves it and
-halves the cost; 16 frames resolve the 49-step motion at one frame per three control steps.
+Training the compact model costs 0.13 s per batch of 16 (forward + backward) at 16x64x64 and
+0.31 s at 16x84x84. Why 16x64x64: the robot scene is a 160x120 render in which the object spans
+15-30 pixels, so a 64-pixel crop still resolves it at a third of the 84-pixel cost, and 16 frames
+sample the 50-frame episode at one frame per three control steps. A reward call for a batch of 16
+episodes then takes ~0.2 s including preprocessing, well under the simulator's cost of rendering
+them; model3D at its reference input would cost ~10 s per such batch and is an option for GPUs.
 """
 from __future__ import annotations
 

@@ -50,8 +50,11 @@ class RewardModel(Protocol):
 class VideoClassifierReward:
     """Reward = the video classifier's score of the task's class on the episode's frames.
 
-    Frames go through exactly the evaluation preprocessing stored in the checkpoint (uniform
-    temporal sampling to the clip length, short-side resize, centre crop, normalisation).
+    Frames go through exactly the evaluation preprocessing stored in the checkpoint: sampled to
+    the clip length (one frame per equal time segment; a video shorter than the clip repeats
+    frames in order, where the reference padded with the last frame, so a 50-frame robot episode
+    and a 2-6 s human clip share one time base as in training), short-side resize, centre crop,
+    ImageNet normalisation.
     """
 
     kind = "video"

@@ -472,7 +472,10 @@ def evaluate_classifier(
     classes: Iterable[int | str] | None = None,
     confusion_png: str | os.PathLike | bool = True,
 ) -> dict:
-    """Top-1 / top-5, per-class accuracy (template -> accuracy, classes present) and a confusion PNG.
+    """Top-1 / top-5, per-class accuracy and a confusion PNG.
+
+    ``per_class`` maps each template present to its accuracy, ``per_class_id`` the same by class id
+    (as a string, so the result is JSON as is); ``per_class_count`` gives the clips per template.
 
     The PNG goes to ``confusion_png`` (a path), next to the checkpoint by default
     (``<ckpt stem>_<split>_confusion.png``), or nowhere with ``False``.
@@ -485,11 +488,13 @@ def evaluate_classifier(
     )
     ev = _run_eval(model, _loader(ds, batch_size, False, num_workers, None), torch.device(device))
     per_class: dict[str, float] = {}
+    per_class_id: dict[str, float] = {}
     per_class_count: dict[str, int] = {}
     true, pred = np.array(ev["true"], dtype=int), np.array(ev["pred"], dtype=int)
     for c in sorted(set(ev["true"])):
         sel = true == c
         per_class[labels.template(c)] = float((pred[sel] == c).mean())
+        per_class_id[str(c)] = per_class[labels.template(c)]
         per_class_count[labels.template(c)] = int(sel.sum())
     png = None
     if confusion_png and ev["clips"]:
@@ -505,6 +510,7 @@ def evaluate_classifier(
         "top5": ev["top5"],
         "loss": ev["loss"],
         "per_class": per_class,
+        "per_class_id": per_class_id,
         "per_class_count": per_class_count,
         "confusion_png": png,
     }

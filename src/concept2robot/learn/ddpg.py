@@ -63,6 +63,8 @@ class DDPGConfig:
     # Penalty on the actor's pre-tanh outputs: keeps it out of tanh saturation, where the critic's
     # extrapolation would otherwise park it at the bounds with zero gradient for good.
     actor_preact_penalty: float = 1e-3
+    actor_force_penalty: float = 0.0  # L2 on the forces (relative to their envelope) in the actor loss:
+    # the forces stage then only departs from the goal stage's straight path where the critic insists
     warmup_episodes: int = 1000
     warmup_sigma: float = 0.5
     noise_sigma_start: float = 0.5
@@ -290,6 +292,9 @@ class DDPGCEM:
                 actor_loss = -q_pi.mean()
                 if c.actor_preact_penalty:
                     actor_loss = actor_loss + c.actor_preact_penalty * pre.pow(2).sum(1).mean()
+                if c.actor_force_penalty and not c.goal_only:
+                    scale = torch.as_tensor(self.half_range[DOF:], device=a_pi.device).clamp_min(1e-6)
+                    actor_loss = actor_loss + c.actor_force_penalty * (a_pi[:, DOF:] / scale).pow(2).mean()
                 self.actor_opt.zero_grad(set_to_none=True)
                 actor_loss.backward()
             if c.grad_clip_norm:

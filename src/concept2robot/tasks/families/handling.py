@@ -192,15 +192,23 @@ def pour_out(task_id: int, template: str) -> TaskSpec:
                 KeyPose(0.85, h + [0, 0, 0.04], 0.0, tilt * 0.1)]
 
     def success(r, s: Scene) -> bool:
-        out = sum(not in_dish(r, s, f"pebble{i}") and r.positions(f"pebble{i}")[-1, 2] < r.positions("dish")[-1, 2]
-                  for i in range(3))
+        d_end = r.positions("dish")[-1]
+
+        def poured(ball: str) -> bool:  # out over the spout (+x side), landing near the dish, not flung
+            p = r.positions(ball)[-1]
+            return (not in_dish(r, s, ball) and p[2] < d_end[2] and p[0] > d_end[0]
+                    and np.linalg.norm((p - d_end)[:2]) < 0.4)
+
+        out = sum(poured(f"pebble{i}") for i in range(3))
         started = all(in_dish(r, s, f"pebble{i}", 0) for i in range(3))
-        return bool(started and out >= 2 and P.held_throughout(r, "dish") and tilt_deg(r, "dish").max() > 12.0)
+        in_place = float(np.linalg.norm(P.displacement(r, "dish")[:2])) < 0.08  # a pour, not a throw
+        return bool(started and out >= 2 and in_place and P.held_throughout(r, "dish")
+                    and tilt_deg(r, "dish").max() > 12.0)
 
     return TaskSpec(task_id, template, "pour", (DISH,) + PEBBLES, POUR_LAYOUT, Start("dish", DISH_GRIP, 0.0, hold=True),
                     script, success,
-                    "the held dish is tilted by more than 12 deg and at least 2 of the 3 balls in it leave it, ending "
-                    "outside it and lower than it; the dish is never let go")
+                    "the held dish is tilted by more than 12 deg and at least 2 of the 3 balls in it leave it over its "
+                    "spout (+x), landing lower than it and within 40 cm of it (they roll); the dish stays within 8 cm of where it was and is never let go")
 
 
 CUPLET = open_box("cup", (0.03, 0.03), 0.03, wall=0.004, floor=0.004, rgba=(0.92, 0.92, 0.9, 1.0), mass=0.3)

@@ -176,14 +176,16 @@ def pull_from_behind(task_id: int, template: str) -> TaskSpec:
         ha, hb = s.half("block"), s.half("reference")
         was_behind = _where_ok(a0, ha, b0, hb, "behind")
         clear = gaps(a, ha, b, hb)[1] > 0.02
-        return bool(was_behind and clear and P.held_at_end(r, "block") and P.max_height_gain(r, "block") < 0.03
-                    and np.linalg.norm(P.displacement(r, "reference")) < 0.03)
+        disp = (a - a0) * [1, 1, 0]
+        sideways = P.in_cone(disp, [0, 1, 0], 0.85) or P.in_cone(disp, [0, -1, 0], 0.85)
+        return bool(was_behind and clear and sideways and P.held_at_end(r, "block")
+                    and P.max_height_gain(r, "block") < 0.03 and np.linalg.norm(P.displacement(r, "reference")) < 0.03)
 
     return TaskSpec(
         task_id, template, "relations", (REFERENCE, BLOCK), BEHIND_LAYOUT, Start("block", (0, 0, 0), 0.0, hold=True),
         script, success,
-        "the held block, starting behind the blue box, slides out sideways until more than 2 cm clear of it "
-        "(lifted < 3 cm, still held; the box stays put)",
+        "the held block, starting behind the blue box, slides out sideways (within 32 deg of the side direction) "
+        "until more than 2 cm clear of it (lifted < 3 cm, still held; the box stays put)",
     )
 
 

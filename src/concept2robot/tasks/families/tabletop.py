@@ -201,11 +201,12 @@ def lift_completely(task_id: int, template: str) -> TaskSpec:
 
     def success(r, s: Scene) -> bool:
         disp = P.displacement(r, "cube")
-        return P.held_throughout(r, "cube") and disp[2] > 0.12 and P.in_cone(disp, UP, 0.85)
+        return (P.held_throughout(r, "cube") and disp[2] > 0.12 and P.in_cone(disp, UP, 0.85)
+                and float(np.linalg.norm(disp[:2])) < 0.05)
 
     return TaskSpec(
         task_id, template, "pick", (CUBE,), {"cube": TABLE_SPOT}, Start("cube", (0, 0, 0), 0.0, hold=True),
-        script, success, "the held cube is lifted more than 12 cm, roughly straight up (32 deg), and never let go",
+        script, success, "the held cube is lifted more than 12 cm, straight up (32 deg, < 5 cm sideways), and never let go",
     )
 
 

@@ -1,0 +1,111 @@
+"""Render benchmarks/results/*.json into the README's "Measured figures" section.
+
+    .venv/bin/python benchmarks/update_readme.py
+
+Replaces the text between <!-- figures --> and <!-- /figures --> in README.md.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "benchmarks" / "results"
+
+
+def load(name: str) -> dict | None:
+    p = RESULTS / name
+    return json.loads(p.read_text()) if p.exists() else None
+
+
+def fmt(v, digits=2) -> str:
+    return "-" if v is None else (f"{v:.{digits}f}" if isinstance(v, float) else str(v))
+
+
+def env_section(env: dict) -> list[str]:
+    ref = env["reference_style"]
+    lines = [f"### Environment throughput (`{env['command']}`)", "",
+             f"Reference-style episode (full-mesh Panda, 300-step reset, 49 steps, 50 TinyRenderer frames): "
+             f"{ref['s_per_episode']:.2f} s ({ref['episodes_per_s']:.2f} episodes/s; reset {ref['breakdown_s']['reset']:.2f} s, "
+             f"frames {ref['breakdown_s']['render']:.2f} s, steps {ref['breakdown_s']['steps']:.2f} s).", "",
+             "| workers | frames / episode | episodes/s | speed-up vs reference | ms physics / control / render / rest per episode |",
+             "|---|---|---|---|---|"]
+    for r in env["runs"].values():
+        b = r["breakdown_ms"]
+        lines.append(f"| {r['workers']} | {r['frames_per_episode']} | {r['episodes_per_s']:.2f} | "
+                     f"{r['speedup_vs_reference']:.1f}x | {b['physics']:.0f} / {b['control']:.0f} / {b['render']:.0f} / {b['other']:.0f} |")
+    lines += ["", f"Two workers vs one (50 frames): {env['two_worker_scaling_50_frames']:.2f}x.", ""]
+    for t in env["tracking"]:
+        lines.append(f"- Tracking a 10 cm circle in 3 s ({t['controller']}): mean {t['mean_mm']:.2f} mm, "
+                     f"max {t['max_mm']:.2f} mm, {t['us_per_physics_step']:.0f} µs per physics step.")
+    return lines + [""]
+
+
+def tasks_section(check: dict) -> list[str]:
+    rows = check["tasks"]
+    ok = sum(r["oracle_success"] >= 0.9 for r in rows)
+    rnd = sum(r["random_success"] <= 0.1 for r in rows)
+    part = [r for r in rows if r["partner_success"] is not None]
+    lines = [f"### Task suite (`{check['command']}`, {check['seconds'] / 60:.0f} min with {check['workers']} workers)", "",
+             f"{len(rows)} tasks, {rows[0]['episodes']} resets each: oracle >= 90 % on {ok}, random <= 10 % on {rnd}, "
+             f"mirror partner <= 5 % on {sum(r['partner_success'] <= 0.05 for r in part)} of {len(part)}.", "",
+             "| id | template | oracle | random | partner |", "|---|---|---|---|---|"]
+    for r in rows:
+        part_s = "-" if r["partner_success"] is None else f"{r['partner_success']:.2f} ({r['partner']})"
+        note = " *" if r.get("random_note") else ""
+        lines.append(f"| {r['task']} | {r['template']} | {r['oracle_success']:.2f} | {r['random_success']:.2f}{note} | {part_s} |")
+    return lines + ["", "`*`: the spec states why random success is intrinsically higher.", ""]
+
+
+def classifier_section(c: dict) -> list[str]:
+    lines = [f"### Video classifier and reward (`{c['command']}`)", "",
+             f"Data: `{c.get('data_command', '-')}`; classifier: `{c.get('train_command', '-')}`.", "",
+             f"- Held-out demonstrations (unseen seeds and appearances): top-1 {c['heldout_top1']:.3f}, "
+             f"top-5 {c['heldout_top5']:.3f} over {c['heldout_clips']} clips.",
+             f"- Cross-embodiment (robot oracle videos, classifier trained on hand videos only): top-1 {c['robot_top1']:.2f}.",
+             f"- Reward fidelity (ROC AUC of the video reward, successful vs failed robot episodes): mean "
+             f"{fmt(c['fidelity_auc_mean'])}; below 0.8: {c['fidelity_auc_below_0.8'] or 'none'}.", ""]
+    cost = c.get("cost", {})
+    if cost:
+        lines.append("- Cost: " + ", ".join(f"{k.replace('_', ' ')} {fmt(v, 1)}" for k, v in cost.items()) + ".")
+        lines.append("")
+    lines += ["| task | robot top-1 | held-out top-1 | reward AUC | demo yield |", "|---|---|---|---|---|"]
+    for t, v in c["per_task"].items():
+        lines.append(f"| {t} | {fmt(v['robot_top1'])} | {fmt(v['heldout_top1'])} | {fmt(v['fidelity_auc'])} | {fmt(v['demo_yield'])} |")
+    return lines + [""]
+
+
+def single_section(s: dict) -> list[str]:
+    lines = [f"### Stage 1: single-task learning (`{s['command']}`)", "",
+             "Success rate of the deterministic policy (actor + CEM) on 20 held-out scenes, by the task's "
+             "success predicate; `video` learns from the classifier's score only, `success` from the predicate (H3), "
+             "`goal_only` is the video reward without forces (H1). CPU hours = wall time x 2 cores.", "",
+             "| task | reward | final success | best | episodes | CPU hours | curve (episode: success) |", "|---|---|---|---|---|---|---|"]
+    for task, kinds in s.items():
+        if task == "command":
+            continue
+        for kind, e in kinds.items():
+            curve = ", ".join(f"{ep}: {sr:.2f}" for ep, sr, _ in e["curve"])
+            lines.append(f"| {task} | {kind} | {fmt(e['success'])} | {fmt(e['best_success'])} | {e['episodes']} | "
+                         f"{e['cpu_hours']:.2f} | {curve} |")
+    return lines + [""]
+
+
+def main() -> None:
+    parts = []
+    for name, fn in (("env.json", env_section), ("tasks_check.json", tasks_section),
+                     ("classifier.json", classifier_section), ("single_task.json", single_section)):
+        data = load(name)
+        if data:
+            parts += fn(data)
+    readme = ROOT / "README.md"
+    text = readme.read_text()
+    start, end = "<!-- figures -->", "<!-- /figures -->"
+    head, rest = text.split(start, 1)
+    _, tail = rest.split(end, 1)
+    readme.write_text(head + start + "\n" + "\n".join(parts) + "\n" + end + tail)
+    print(f"README updated with {len(parts)} lines of figures")
+
+
+if __name__ == "__main__":
+    main()

@@ -25,7 +25,38 @@ def register(sub) -> None:
     ga.add_argument("--out", required=True)
     ga.add_argument("--seed", type=int, default=0)
     ga.set_defaults(func=cmd_gallery)
+    pl = tsub.add_parser("play", help="run one task's oracle (or random action) and save the video")
+    pl.add_argument("--task", required=True)
+    pl.add_argument("--seed", type=int, default=0)
+    pl.add_argument("--random", action="store_true", help="a uniformly random action instead of the oracle")
+    pl.add_argument("--out", default=None, help="video file (.mp4 or .webm)")
+    pl.add_argument("--gui", action="store_true", help="show PyBullet's GUI window (needs a display)")
+    pl.add_argument("--controller", choices=["osc", "ik"], default="osc")
+    pl.set_defaults(func=cmd_play)
     p.set_defaults(func=lambda a: (p.print_help(), 0)[1])
+
+
+def cmd_play(args) -> int:
+    from ..envs.pool import random_action
+    from ..sim.world import SimConfig, World
+    from ..tasks.registry import get_task
+    from ..tasks.runtime import TaskInstance
+
+    spec = get_task(args.task)
+    world = World(SimConfig(controller=args.controller, gui=args.gui))
+    inst = TaskInstance(spec, world)
+    scene = inst.reset(args.seed)
+    action = random_action(spec.id, args.seed, inst.model) if args.random else inst.oracle(scene)
+    record = inst.run(action)
+    print(f"task {spec.id} ({spec.template}), seed {args.seed}: success {record.extras['success']}"
+          + (f", failed: {record.failure_reason}" if record.failed else ""))
+    if args.out:
+        from ..demos.video_io import write_video
+
+        write_video(args.out, record.frames, fps=24)
+        print(f"wrote {args.out} ({len(record.frames)} frames)")
+    world.close()
+    return 0
 
 
 def _selected(ids):

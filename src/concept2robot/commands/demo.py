@@ -1,9 +1,9 @@
 """`c2r demo`: the whole pipeline on a small preset (what `make demo` runs).
 
 1. environment throughput (a short `c2r bench env`);
-2. demonstration videos by the non-robot hand for two mirror tasks (93 / 94);
+2. demonstration videos by the non-robot hand for two mirror tasks (45 / 43: moving up / down);
 3. a compact video classifier trained on them (the learned reward);
-4. stage 1 on task 93 from that video reward alone (DDPG + CEM, a few hundred episodes);
+4. stage 1 on task 45 from that video reward alone (DDPG + CEM, a few hundred episodes);
 5. evaluation of the policy by the task's success predicate, and videos of the oracle and of
    the learned policy. Every step writes into --out and resumes if re-run.
 """
@@ -17,11 +17,11 @@ import time
 def register(sub) -> None:
     p = sub.add_parser("demo", help="the whole pipeline on a small preset (make demo)")
     p.add_argument("--out", default="runs/demo")
-    p.add_argument("--task", type=int, default=93)
-    p.add_argument("--partner", type=int, default=94)
-    p.add_argument("--demos-per-task", type=int, default=16)
-    p.add_argument("--classifier-epochs", type=int, default=12)
-    p.add_argument("--episodes", type=int, default=300, help="stage-1 training episodes")
+    p.add_argument("--task", type=int, default=45)
+    p.add_argument("--partner", type=int, default=43)
+    p.add_argument("--demos-per-task", type=int, default=40)
+    p.add_argument("--classifier-epochs", type=int, default=25)
+    p.add_argument("--episodes", type=int, default=450, help="stage-1 training episodes")
     p.add_argument("--workers", type=int, default=2)
     p.set_defaults(func=cmd_demo)
 

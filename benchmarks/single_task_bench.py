@@ -34,9 +34,10 @@ def main() -> None:
 
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() else {}
-    result["command"] = "python benchmarks/single_task_bench.py " + " ".join(
+    command = "python benchmarks/single_task_bench.py " + " ".join(
         f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
         for k, v in vars(args).items() if k not in ("out", "runs"))
+    result.setdefault("command", command)
     for task in args.tasks:
         for kind in args.rewards:
             reward = "video" if kind in ("goal_only", "no_cem") else kind
@@ -54,6 +55,7 @@ def main() -> None:
                 "success": summary["final_success"], "best_success": summary["best_success"],
                 "episodes": summary["episodes"], "cpu_hours": 2 * (time.perf_counter() - t0) / 3600,
                 "curve": [(c["episode"], c["success_rate"], round(c["reward_mean"], 4)) for c in summary["curve"]],
+                "command": command,
             }
             result.setdefault(str(task), {})[kind] = entry
             out.write_text(json.dumps(result, indent=1))

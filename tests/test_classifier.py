@@ -32,12 +32,6 @@ EPOCHS = 8
 FAST = dict(batch_size=8, seed=0, device="cpu", progress=False, num_threads=1)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
 
 import numpy as np
 import pytest
@@ -20,16 +19,6 @@ LOW, HIGH = TM.action_low_high()
 A = TM.action_dim
 I0 = "Pushing something from left to right"
 I1 = "Moving something closer to something"
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _threads():
-    """One intra-op thread (C2R_TEST_THREADS overrides): the 2 cores are often shared, and
-    oversubscribed OpenMP threads made these tests up to 15x slower in measurements."""
-    old = torch.get_num_threads()
-    torch.set_num_threads(int(os.environ.get("C2R_TEST_THREADS", "1")))
-    yield
-    torch.set_num_threads(old)
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,6 @@
 """Language, vision, actor and critic networks (stage-1 building blocks)."""
 from __future__ import annotations
 
-import os
 
 import numpy as np
 import pytest
@@ -28,16 +27,6 @@ TABLE_I = [
     "Putting something in front of something",
 ]
 L2R, R2L = TABLE_I[4], TABLE_I[5]
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _threads():
-    """One intra-op thread (C2R_TEST_THREADS overrides): the 2 cores are often shared, and
-    oversubscribed OpenMP threads made these tests up to 15x slower in measurements."""
-    old = torch.get_num_threads()
-    torch.set_num_threads(int(os.environ.get("C2R_TEST_THREADS", "1")))
-    yield
-    torch.set_num_threads(old)
 
 
 @pytest.fixture(scope="module")

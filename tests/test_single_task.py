@@ -1,7 +1,6 @@
 """A short real stage-1 run: trains, checkpoints, resumes where it stopped, evaluates."""
 import json
 
-import pytest
 
 from concept2robot.cli import main
 from concept2robot.learn.single_task import load_policy

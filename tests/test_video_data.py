@@ -26,13 +26,6 @@ from concept2robot.demos.video_io import VideoDecodeError, read_video, video_inf
 CLASSES = {93: "Pushing something from left to right", 94: "Pushing something from right to left", 45: "Moving something up"}
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """One intra-op thread: on a shared 2-core machine two threads mostly wait for each other."""
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
 
 
 @pytest.fixture(scope="module")

@@ -39,8 +39,6 @@ class DemoConfig:
 
 def _randomise_objects(spec, rng: np.random.Generator):
     """New colours / sizes / shapes for a task's objects; names stay, so predicates still apply."""
-    from ..sim.world import ObjectSpec
-
     objects, words = [], {}
     for obj in spec.objects:
         colour = list(COLOURS)[rng.integers(len(COLOURS))]

@@ -7,12 +7,10 @@ task runtime places it on the table like a primitive. Masses and frictions are o
 """
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 
+from .cache import write_cached
 from .world import ObjectSpec
 
 Vec = tuple[float, float, float]
@@ -92,16 +90,7 @@ def write_urdf(name: str, text: str) -> str:
 
 
 def _write(name: str, text: str, ext: str) -> str:
-    digest = hashlib.sha1(text.encode()).hexdigest()[:12]
-    cache = os.path.join(tempfile.gettempdir(), "concept2robot", "assets")
-    os.makedirs(cache, exist_ok=True)
-    path = os.path.join(cache, f"{name}_{digest}.{ext}")
-    if not os.path.exists(path):
-        tmp = f"{path}.{os.getpid()}.tmp"
-        with open(tmp, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    return path
+    return write_cached(name, text, ext)
 
 
 def compound(name: str, boxes: list[Box], mass: float, extents: Vec, friction: float = 0.8,

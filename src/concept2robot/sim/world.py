@@ -10,15 +10,15 @@ The paper used a Robotiq 2F-85 gripper, which pybullet_data does not ship; the P
 """
 from __future__ import annotations
 
-import hashlib
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as pb
 import pybullet_data
+
+from .cache import write_cached
 
 from .geometry import down_quat
 
@@ -123,16 +123,7 @@ def _light_panda_urdf() -> str:
     src = open(os.path.join(root, "panda.urdf")).read()
     light = src.replace("meshes/visual/", "meshes/collision/").replace("package://", root + "/")
     light = light.replace('<color rgba="1. 1. 1. 1."/>', '<color rgba="0.92 0.92 0.92 1."/>')
-    digest = hashlib.sha1(light.encode()).hexdigest()[:12]
-    cache = os.path.join(tempfile.gettempdir(), "concept2robot")
-    os.makedirs(cache, exist_ok=True)
-    path = os.path.join(cache, f"panda_light_{digest}.urdf")
-    if not os.path.exists(path):
-        tmp = f"{path}.{os.getpid()}.tmp"
-        with open(tmp, "w") as fh:
-            fh.write(light)
-        os.replace(tmp, path)
-    return path
+    return write_cached("panda_light", light, "urdf", subdir="robots")
 
 
 class World:

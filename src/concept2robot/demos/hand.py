@@ -103,7 +103,15 @@ class HandActor:
 
     # --- placement ------------------------------------------------------------------------------
     def place(self, grasp_point: np.ndarray, hold: str | None = None) -> None:
+        """Put the hand at a grasp point (after the scene's objects are built), closed, optionally holding.
+
+        Collision filters between body ids outlive the bodies in PyBullet, and ids are reused, so
+        every hand-object pair is set explicitly here (measured: a stale filter from an earlier
+        episode let a poke pass through the object).
+        """
         self.release()
+        self._open = False
+        self._set_collisions(True)
         c = self.world.client
         palm = np.asarray(grasp_point, float) - self.grasp_offset
         pb.resetBasePositionAndOrientation(self.body, palm.tolist(), [0, 0, 0, 1], physicsClientId=c)
@@ -203,5 +211,7 @@ class HandActor:
 
     def remove(self) -> None:
         self.release()
+        self._open = False
+        self._set_collisions(True)  # leave no filter behind for the next body with these ids
         pb.removeConstraint(self._drive, physicsClientId=self.world.client)
         pb.removeBody(self.body, physicsClientId=self.world.client)

@@ -75,6 +75,15 @@ def classifier_section(c: dict) -> list[str]:
     return lines + [""]
 
 
+def yield_section(y: dict) -> list[str]:
+    rows = sorted(y["tasks"].items(), key=lambda kv: int(kv[0]))
+    cells = ", ".join(f"{t}: {v['yield']:.1f}" for t, v in rows)
+    return [f"### Demonstration yield over the suite (`{y['command']}`)", "",
+            f"{y['attempts_per_s']:.1f} attempts/s on 2 workers. Yield (kept / attempted, 10 attempts per task) "
+            f"below 0.5 on {y['yield_below_0.5']}: the hand's compliant drive and fixed fingers do not yet reproduce "
+            "those scripts (flips, articulated objects, stacks). All: " + cells + ".", ""]
+
+
 def single_section(s: dict) -> list[str]:
     lines = [f"### Stage 1: single-task learning (`{s['command']}`)", "",
              "Success rate of the deterministic policy (actor + CEM) on 20 held-out scenes, by the task's "
@@ -94,7 +103,8 @@ def single_section(s: dict) -> list[str]:
 def main() -> None:
     parts = []
     for name, fn in (("env.json", env_section), ("tasks_check.json", tasks_section),
-                     ("classifier.json", classifier_section), ("single_task.json", single_section)):
+                     ("classifier.json", classifier_section), ("demo_yield.json", yield_section),
+                     ("single_task.json", single_section)):
         data = load(name)
         if data:
             parts += fn(data)

@@ -37,13 +37,58 @@ class DemoConfig:
     fps: float = 12.0
 
 
+MESH_PROBABILITY = 0.25  # a movable box becomes one of pybullet_data's random_urdfs meshes this often
+_MESH_AABB: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}
+
+
+def _mesh_urdf(index: int) -> str:
+    import pybullet_data
+
+    return os.path.join(pybullet_data.getDataPath(), "random_urdfs", f"{index:03d}", f"{index:03d}.urdf")
+
+
+def _mesh_extent(index: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """(extents, centre offset) of random_urdfs/index at scale 1, measured once in a scratch client."""
+    if index not in _MESH_AABB:
+        import pybullet as pb
+
+        c = pb.connect(pb.DIRECT)
+        try:
+            body = pb.loadURDF(_mesh_urdf(index), physicsClientId=c)
+            lo, hi = (np.array(v) for v in pb.getAABB(body, -1, physicsClientId=c))
+            _MESH_AABB[index] = (hi - lo, (hi + lo) / 2)
+        except pb.error:
+            _MESH_AABB[index] = None
+        finally:
+            pb.disconnect(c)
+    return _MESH_AABB[index]
+
+
+def _random_mesh(obj, rng: np.random.Generator, rgba):
+    """A random_urdfs mesh scaled to the box's footprint, or None when the draw is unsuitable
+    (its origin far from its bounding-box centre, which the placement assumes)."""
+    index = int(rng.integers(1000))
+    measured = _mesh_extent(index)
+    if measured is None:
+        return None
+    ext, centre = measured
+    if np.any(np.abs(centre) > 0.15 * ext) or ext.min() < 0.25 * ext.max():
+        return None
+    scale = float(max(obj.size[0], obj.size[1]) / max(ext[0], ext[1]))
+    return replace(obj, shape="urdf", urdf=_mesh_urdf(index), scale=scale, extents=tuple(float(v) for v in ext * scale),
+                   rgba=rgba)
+
+
 def _randomise_objects(spec, rng: np.random.Generator):
     """New colours / sizes / shapes for a task's objects; names stay, so predicates still apply."""
     objects, words = [], {}
     for obj in spec.objects:
         colour = list(COLOURS)[rng.integers(len(COLOURS))]
         rgba = (*COLOURS[colour], 1.0)
-        if obj.shape == "box":
+        mesh = _random_mesh(obj, rng, rgba) if obj.shape == "box" and not obj.fixed and rng.random() < MESH_PROBABILITY else None
+        if mesh is not None:
+            new, kind = mesh, "object"
+        elif obj.shape == "box":
             size = tuple(float(v * rng.uniform(0.85, 1.12)) for v in obj.size)
             if rng.random() < 0.35 and not obj.fixed:  # a cylinder of the same footprint instead
                 new = replace(obj, shape="cylinder", size=(min(size[0], size[1]) / 2, size[2]), rgba=rgba)

@@ -4,6 +4,8 @@ import os
 import pytest
 import torch
 
+from concept2robot.sim.world import World
+
 
 @pytest.fixture(autouse=True, scope="session")
 def _one_torch_thread():
@@ -13,3 +15,11 @@ def _one_torch_thread():
     torch.set_num_threads(int(os.environ.get("C2R_TEST_THREADS", "1")))
     yield
     torch.set_num_threads(old)
+
+
+@pytest.fixture(scope="module")
+def world():
+    """One physics client per test module, shared by its tasks (resets make them independent)."""
+    w = World()
+    yield w
+    w.close()

@@ -6,19 +6,11 @@ from gymnasium.utils.env_checker import check_env
 
 from concept2robot.envs import TaskEnv
 from concept2robot.envs.pool import random_action
-from concept2robot.sim.world import World
 from concept2robot.tasks.families.tabletop import TASKS as FIRST_20
 from concept2robot.tasks.registry import get_task
 from concept2robot.tasks.runtime import TaskInstance
 
 SEEDS = (0, 1)
-
-
-@pytest.fixture(scope="module")
-def world():
-    w = World()
-    yield w
-    w.close()
 
 
 @pytest.mark.parametrize("spec", FIRST_20, ids=lambda s: str(s.id))

@@ -13,7 +13,6 @@ import math
 import numpy as np
 import pytest
 
-from concept2robot.sim.world import World
 from concept2robot.tasks.families import articulated, containers, dynamic, handling, pushing, relations
 from concept2robot.tasks.families.common import release_step
 from concept2robot.tasks.registry import get_task, task_ids
@@ -22,13 +21,6 @@ from concept2robot.tasks.runtime import TaskInstance
 FAMILIES = (relations, pushing, containers, articulated, dynamic, handling)
 SUITE_IDS = sorted(spec.id for fam in FAMILIES for spec in fam.TASKS)
 SEEDS = (0, 1)
-
-
-@pytest.fixture(scope="module")
-def world():
-    w = World()
-    yield w
-    w.close()
 
 
 _instances: dict[int, TaskInstance] = {}

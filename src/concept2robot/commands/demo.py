@@ -1,7 +1,8 @@
 """`c2r demo`: the whole pipeline on a small preset (what `make demo` runs).
 
 1. environment throughput (a short `c2r bench env`);
-2. demonstration videos by the non-robot hand for two mirror tasks (45 / 43: moving up / down);
+2. demonstration videos by the non-robot hand for task 45 (moving something up), its mirror 43
+   (down) and three nearby motions (41 / 44 away from / towards the camera, 16 holding);
 3. a compact video classifier trained on them (the learned reward);
 4. stage 1 on task 45 from that video reward alone (DDPG + CEM, a few hundred episodes);
 5. evaluation of the policy by the task's success predicate, and videos of the oracle and of
@@ -19,6 +20,8 @@ def register(sub) -> None:
     p.add_argument("--out", default="runs/demo")
     p.add_argument("--task", type=int, default=45)
     p.add_argument("--partner", type=int, default=43)
+    p.add_argument("--others", type=int, nargs="*", default=[41, 44, 16],
+                   help="more classes for the classifier, so the reward must tell the task from nearby motions")
     p.add_argument("--demos-per-task", type=int, default=40)
     p.add_argument("--classifier-epochs", type=int, default=25)
     p.add_argument("--episodes", type=int, default=450, help="stage-1 training episodes")
@@ -48,7 +51,8 @@ def cmd_demo(args) -> int:
 
     print("2/5 demonstration videos (non-robot hand)")
     data = os.path.join(out, "demos")
-    stats = generate(data, [args.task, args.partner], DemoConfig(per_task=args.demos_per_task, workers=args.workers))
+    classes = [args.task, args.partner, *args.others]
+    stats = generate(data, classes, DemoConfig(per_task=args.demos_per_task, workers=args.workers))
     report["demos"] = stats
 
     print("3/5 video classifier")

@@ -1,11 +1,14 @@
 """Stage-1 learning curves per task and reward; writes benchmarks/results/single_task.json.
 
-    .venv/bin/python benchmarks/single_task_bench.py --tasks 45 93 --rewards video success goal_only \
-        --episodes 800 --classifier runs/cls20/compact.pt
+    .venv/bin/python benchmarks/single_task_bench.py --tasks 40 42 86 87 93 94 104 105 \
+        --rewards video success goal_only --episodes 1200 --seeds 0 1 --classifier runs/cls20/compact.pt
 
-Each (task, reward) trains one policy with `train_single` (runs/bench_single/<task>_<reward>),
-evaluated every --eval-every episodes on 20 held-out scenes by the task's success predicate.
-"goal_only" is the H1 ablation with the video reward; "no_cem" the same with CEM switched off.
+Each (task, kind, seed) trains one policy with `train_single` (runs/bench_single/<task>_<kind>[_tag]_s<seed>),
+evaluated every --eval-every episodes on --eval-episodes held-out scenes by the task's success predicate.
+Kinds: "video" / "image" / "success" name the reward; "goal_only" is the H1 ablation with the video
+reward; "no_cem" the video reward with CEM switched off (training and test). The JSON maps
+task -> kind[+tag] -> {success (mean final over seeds), best_success, per_seed, episodes, cpu_hours,
+curves}. Interrupted runs resume from their last checkpoint when the command is repeated.
 """
 from __future__ import annotations
 
@@ -14,17 +17,37 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
+
+
+def parse_overrides(pairs: list[str]) -> dict:
+    """``key=value`` strings -> dict, values read as JSON where possible (1, 0.5, true, null)."""
+    out = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep:
+            raise SystemExit(f"--set expects KEY=VALUE, got {pair!r}")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--tasks", type=int, nargs="+", default=[45, 93])
     ap.add_argument("--rewards", nargs="+", default=["video", "success", "goal_only"])
-    ap.add_argument("--episodes", type=int, default=800)
+    ap.add_argument("--episodes", type=int, default=1200)
     ap.add_argument("--warmup", type=int, default=150)
     ap.add_argument("--eval-every", type=int, default=200)
     ap.add_argument("--eval-episodes", type=int, default=20)
     ap.add_argument("--classifier", default="runs/cls20/compact.pt")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0])
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="DDPGConfig overrides, e.g. critic_heads=1 actor_imitation=0 (ablations)")
+    ap.add_argument("--tag", default="", help="suffix of the run directories and result keys")
     ap.add_argument("--runs", default="runs/bench_single")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "single_task.json"))
     args = ap.parse_args()
@@ -32,34 +55,43 @@ def main() -> None:
     from concept2robot.learn.ddpg import DDPGConfig
     from concept2robot.learn.single_task import SingleTaskConfig, train_single
 
+    overrides = parse_overrides(args.set)
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() else {}
     command = "python benchmarks/single_task_bench.py " + " ".join(
         f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
-        for k, v in vars(args).items() if k not in ("out", "runs"))
-    result.setdefault("command", command)
+        for k, v in vars(args).items() if k not in ("out", "runs") and v not in ("", []))
+    suffix = f"_{args.tag}" if args.tag else ""
     for task in args.tasks:
         for kind in args.rewards:
             reward = "video" if kind in ("goal_only", "no_cem") else kind
-            cfg = SingleTaskConfig(
-                task=task, reward=reward, classifier=args.classifier if reward != "success" else None,
-                episodes=args.episodes, seed=args.seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-                checkpoint_every=args.eval_every, goal_only=kind == "goal_only", use_cem=kind != "no_cem",
-                ddpg=DDPGConfig(warmup_episodes=args.warmup, noise_decay_episodes=args.episodes, batch_size=32,
-                                seed=args.seed),
-                updates_per_episode=0.5,
-            )
-            t0 = time.perf_counter()
-            summary = train_single(cfg, Path(args.runs) / f"{task}_{kind}", progress=True)
+            finals, bests, curves, seconds = [], [], {}, 0.0
+            for seed in args.seeds:
+                cfg = SingleTaskConfig(
+                    task=task, reward=reward, classifier=args.classifier if reward != "success" else None,
+                    episodes=args.episodes, seed=seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+                    checkpoint_every=args.eval_every, goal_only=kind == "goal_only", use_cem=kind != "no_cem",
+                    workers=args.workers, updates_per_episode=0.5,
+                    ddpg=DDPGConfig(**{"warmup_episodes": args.warmup, "noise_decay_episodes": args.episodes,
+                                       "batch_size": 32, "seed": seed, **overrides}),
+                )
+                t0 = time.perf_counter()
+                summary = train_single(cfg, Path(args.runs) / f"{task}_{kind}{suffix}_s{seed}", progress=True)
+                seconds += time.perf_counter() - t0
+                finals.append(summary["final_success"])
+                bests.append(summary["best_success"])
+                curves[str(seed)] = [(c["episode"], c["success_rate"], round(c["reward_mean"], 4)) for c in summary["curve"]]
+                print(f"task {task} {kind}{suffix} seed {seed}: final {finals[-1]} (best {bests[-1]})", flush=True)
             entry = {
-                "success": summary["final_success"], "best_success": summary["best_success"],
-                "episodes": summary["episodes"], "cpu_hours": 2 * (time.perf_counter() - t0) / 3600,
-                "curve": [(c["episode"], c["success_rate"], round(c["reward_mean"], 4)) for c in summary["curve"]],
+                "success": float(np.mean(finals)), "best_success": float(np.mean(bests)),
+                "per_seed": dict(zip(map(str, args.seeds), finals)), "episodes": args.episodes,
+                # wall time of this command on the 2-core machine, times the 2 cores it keeps busy
+                "cpu_hours": round(2 * seconds / 3600, 3), "curves": curves, "overrides": overrides,
                 "command": command,
             }
-            result.setdefault(str(task), {})[kind] = entry
+            result.setdefault(str(task), {})[kind + suffix] = entry
             out.write_text(json.dumps(result, indent=1))
-            print(f"task {task} {kind}: success {entry['success']} (best {entry['best_success']})", flush=True)
+            print(f"task {task} {kind}{suffix}: success {entry['success']:.2f} over seeds {args.seeds}", flush=True)
 
 
 if __name__ == "__main__":

@@ -54,6 +54,31 @@ class TrajectoryModel:
         high = np.concatenate([self.goal_bounds, env.ravel()]).astype(np.float32)
         return -high, high
 
+    def smooth_basis(self, knots: int) -> np.ndarray:
+        """Columns that span goal deltas and smooth force profiles, each at its bound's scale: (A, 7 + 7 K).
+
+        Why: white per-step noise on the 343 force numbers averages out inside the spring-damper and
+        hardly bends the path; a few knots per dimension, linearly interpolated over time and scaled by
+        the envelope, give exploration and CEM coherent detours (approach from the side, lift then push).
+        The first 7 columns are the goal dimensions times their half range; then, per dimension, K hat
+        functions over the T steps. ``knots = 0``: only the goal columns.
+        """
+        T = self.steps
+        env = self.force_envelope()
+        cols = [np.zeros((self.action_dim, DOF))]
+        cols[0][:DOF, :DOF] = np.diag(self.goal_bounds)
+        if knots > 0:
+            t = np.arange(T, dtype=np.float64)
+            centres = np.linspace(0.0, T - 1.0, knots) if knots > 1 else np.array([0.0])
+            width = (T - 1.0) / max(1, knots - 1)
+            hats = np.clip(1.0 - np.abs(t[:, None] - centres[None, :]) / width, 0.0, 1.0) if knots > 1 else np.ones((T, 1))
+            forces = np.zeros((self.action_dim, DOF * knots))
+            for d in range(DOF):
+                for k in range(knots):
+                    forces[DOF + d::DOF, d * knots + k] = hats[:, k] * env
+            cols.append(forces)
+        return np.concatenate(cols, axis=1)
+
     # --- action packing -------------------------------------------------------------------------
     def split(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Flat action -> (goal delta (7,), forces (T, 7))."""

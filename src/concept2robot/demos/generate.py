@@ -104,9 +104,18 @@ def _randomise_objects(spec, rng: np.random.Generator):
             kind = "ball"
         else:
             new, kind = replace(obj, rgba=rgba), obj.name.replace("_", " ")
+        if obj.name in spec.demo.keep_shape:  # the layout depends on its shape: only the colour changes
+            new, kind = replace(obj, rgba=rgba), _shape_word(obj)
         objects.append(new)
         words[obj.name] = f"{colour} {kind}"
     return replace(spec, objects=tuple(objects)), words
+
+
+def _shape_word(obj) -> str:
+    """What the placeholder calls an object of this (unrandomised) shape."""
+    if obj.shape == "box":
+        return "box" if max(obj.size) / min(obj.size) > 1.2 else "cube"
+    return {"cylinder": "cylinder", "sphere": "ball"}.get(obj.shape, obj.name.replace("_", " "))
 
 
 def _time_warp(keys, factor: float):
@@ -124,8 +133,12 @@ def _worker_init() -> None:
     _STATE["world"].hide_robot()
 
 
-def attempt(task_id: int, index: int, seed: int) -> dict:
-    """One randomised demonstration attempt; returns its frames when the task's predicate holds."""
+def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=None):
+    """Perform one randomised attempt: (record, scene, randomised spec, placeholder words).
+
+    ``render_every=0`` films only the first and last frame (yield measurements, diagnosis); the
+    physics does not depend on it. ``base`` replaces the registered spec (to try a changed script).
+    """
     from ..sim.executor import Executor
     from ..sim.world import CameraConfig
     from ..tasks.registry import get_task
@@ -138,7 +151,7 @@ def attempt(task_id: int, index: int, seed: int) -> dict:
         _worker_init()
     world = _STATE["world"]
     rng = np.random.default_rng([seed, task_id, index, 31])
-    base = get_task(task_id)
+    base = base if base is not None else get_task(task_id)
     spec, words = _randomise_objects(base, rng)
     cam = CameraConfig()
     eye = np.array(cam.eye) + rng.uniform(-0.04, 0.04, 3)
@@ -148,6 +161,7 @@ def attempt(task_id: int, index: int, seed: int) -> dict:
     table = TABLE_COLOURS[rng.integers(len(TABLE_COLOURS))]
     world.set_table_color((*[float(np.clip(c + rng.uniform(-0.05, 0.05), 0, 1)) for c in table], 1.0))
     hand = HandActor(world, HandStyle.sample(rng))
+    hand.pinch = spec.demo.pinch
     try:
         inst = TaskInstance(spec, world)
         poses, start, held, joints = inst.reset_objects(int(rng.integers(2**31)))
@@ -155,17 +169,23 @@ def attempt(task_id: int, index: int, seed: int) -> dict:
         hand.set_opening(spec.start.opening)
         scene = Scene(spec.id, index, poses, dict(world.object_specs), start, spec.start.opening, held, joints)
         model = TrajectoryModel()
-        keys = _time_warp(spec.script(scene), float(rng.uniform(0.8, 1.15)))
+        keys = _time_warp(spec.demo_script(scene), float(rng.uniform(0.8, 1.15)))
         path = script_path(keys, start, spec.start.opening, model.steps)
-        executor = Executor(world, model, render_every=1, actor=hand)
+        executor = Executor(world, model, render_every=render_every, actor=hand)
         record = executor.run_path(path, None, spec.id, index, spec.object_names, spec.graspable,
                                    spec.start.opening, spec.probe)
-        ok = (not record.failed) and bool(spec.success(record, scene))
-        placeholders = [words[n] for n in spec.placeholder_objects()]
-        return {"task": task_id, "index": index, "success": ok, "placeholders": placeholders,
-                "frames": record.frames if ok else None, "reason": record.failure_reason}
+        return record, scene, spec, words
     finally:
         hand.remove()
+
+
+def attempt(task_id: int, index: int, seed: int) -> dict:
+    """One randomised demonstration attempt; returns its frames when the task's predicate holds."""
+    record, scene, spec, words = perform(task_id, index, seed)
+    ok = (not record.failed) and bool(spec.success(record, scene))
+    placeholders = [words[n] for n in spec.placeholder_objects()]
+    return {"task": task_id, "index": index, "success": ok, "placeholders": placeholders,
+            "frames": record.frames if ok else None, "reason": record.failure_reason}
 
 
 def _attempt_job(args):

@@ -100,6 +100,8 @@ class HandActor:
         pb.changeConstraint(self._drive, maxForce=DRIVE_FORCE, physicsClientId=c)
         self._grasp: int | None = None
         self.holding: str | None = None
+        self.pinch = False  # closing on a link of an articulated object pinches it (``HandDemo.pinch``)
+        self._pinch: tuple[int, int] | None = None  # (constraint, body) of the pinch being held
 
     # --- placement ------------------------------------------------------------------------------
     def place(self, grasp_point: np.ndarray, hold: str | None = None) -> None:
@@ -110,6 +112,8 @@ class HandActor:
         episode let a poke pass through the object).
         """
         self.release()
+        if self._pinch is not None:
+            self._release_pinch()
         self._open = False
         self._set_collisions(True)
         c = self.world.client
@@ -147,10 +151,14 @@ class HandActor:
         is_open = opening >= 0.5
         if not is_open and self._open:
             self._close_on_nearby()  # take hold before the fingers become solid again
+            if self.pinch and self.holding is None:
+                self._pinch_nearby()
+        if is_open and self._pinch is not None:
+            self._release_pinch()
         if is_open != self._open:
             self._open = is_open
             # pairwise filters: PyBullet's group masks did not reliably reach every link (measured)
-            self._set_collisions(self.holding is None)
+            self._set_collisions(self.holding is None and self._pinch is None)
 
     def update_grasp(self, opening: float) -> None:
         """Release when opened; take hold only at the moment of closing (see ``set_opening``), so
@@ -159,16 +167,56 @@ class HandActor:
             self.release()
 
     def _close_on_nearby(self) -> None:
+        """Take hold of the object whose centre is nearest the grasp point, within the fingers' reach.
+
+        The nearest, not the first listed: a block inside a bin has both centres within reach
+        (measured: the hand lifted the bin instead of the block in every attempt of task 148).
+        """
         if self.holding is None:
             here, _ = self.pose()
+            best, best_d = None, np.inf
             for name, spec in self.world.object_specs.items():
                 if spec.fixed:
                     continue
                 rel = self.world.object_pose(name)[:3] - here
                 # within reach of the fingers: under the palm, between the fingertips' height and 4 cm below
-                if np.linalg.norm(rel[:2]) < 0.03 and -0.04 < rel[2] < 0.02:
-                    self.attach(name)
-                    break
+                if np.linalg.norm(rel[:2]) < 0.03 and -0.04 < rel[2] < 0.02 and np.linalg.norm(rel) < best_d:
+                    best, best_d = name, float(np.linalg.norm(rel))
+            if best is not None:
+                self.attach(best)
+
+    def _pinch_nearby(self, reach: float = 0.012) -> None:
+        """Pinch the movable link of an articulated object nearest the grasp point (within ``reach``).
+
+        The fingers do not close, so the pinch is a point-to-point constraint at the grasp point: the
+        pinched knob swivels between the fingertips, as a book's leaf turns about its hinge while a
+        hand carries its knob along an arc (the robot's pads squeeze it physically).
+        """
+        c = self.world.client
+        here, _ = self.pose()
+        best = None
+        for body in self.world.objects.values():
+            for link in range(pb.getNumJoints(body, physicsClientId=c)):
+                for pt in pb.getClosestPoints(body, self.body, reach, linkIndexA=link, physicsClientId=c):
+                    d = float(np.linalg.norm(np.asarray(pt[5]) - here))
+                    if d <= reach and (best is None or d < best[0]):
+                        best = (d, body, link)
+        if best is None:
+            return
+        _, body, link = best
+        com_pos, com_orn = pb.getLinkState(body, link, physicsClientId=c)[:2]
+        inv_pos, inv_orn = pb.invertTransform(com_pos, com_orn)
+        pivot, _ = pb.multiplyTransforms(inv_pos, inv_orn, here.tolist(), [0, 0, 0, 1])
+        cid = pb.createConstraint(self.body, -1, body, link, pb.JOINT_POINT2POINT, [0, 0, 0],
+                                  self.grasp_offset.tolist(), pivot, physicsClientId=c)
+        pb.changeConstraint(cid, maxForce=60.0, physicsClientId=c)
+        self._pinch = (cid, body)
+        self._set_collisions(False)
+
+    def _release_pinch(self) -> None:
+        pb.removeConstraint(self._pinch[0], physicsClientId=self.world.client)
+        self._pinch = None
+        self._set_collisions(self.holding is None)
 
     def attach(self, name: str) -> None:
         c = self.world.client
@@ -193,13 +241,21 @@ class HandActor:
 
     def _set_collisions(self, enable: bool) -> None:
         """While holding, the hand touches nothing (the held object does the work, and fingers that
-        pass through a held cup must not stir its contents); otherwise palm always, fingers if closed."""
+        pass through a held cup must not stir its contents); otherwise palm always, fingers if closed.
+
+        Every link of an articulated object is covered, not only its base (measured: the open hand's
+        fingers pushed a book's leaf down while reaching for its knob).
+        """
+        c = self.world.client
         for body in self.world.objects.values():
-            for link in range(-1, self._n_links):
-                on = enable and (link == -1 or not self._open)
-                pb.setCollisionFilterPair(self.body, body, link, -1, int(on), physicsClientId=self.world.client)
+            for obj_link in range(-1, pb.getNumJoints(body, physicsClientId=c)):
+                for link in range(-1, self._n_links):
+                    on = enable and (link == -1 or not self._open)
+                    pb.setCollisionFilterPair(self.body, body, link, obj_link, int(on), physicsClientId=c)
 
     def touches(self, body: int) -> bool:
+        if self._pinch is not None and self._pinch[1] == body:
+            return True
         return bool(pb.getContactPoints(self.body, body, physicsClientId=self.world.client))
 
     def pads_touch(self, name: str) -> bool:
@@ -211,6 +267,8 @@ class HandActor:
 
     def remove(self) -> None:
         self.release()
+        if self._pinch is not None:
+            self._release_pinch()
         self._open = False
         self._set_collisions(True)  # leave no filter behind for the next body with these ids
         pb.removeConstraint(self._drive, physicsClientId=self.world.client)

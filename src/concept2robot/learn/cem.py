@@ -8,6 +8,10 @@ candidates of the first round, so the returned action never scores worse than it
 Defaults: 64 samples, 6 elites, 4 iterations (paper: 4 iterations; the reference's unused CEM had
 100 samples / 10 elites / sigma 0.1); the initial sigma is 0.1 of each dimension's half range, a local
 refinement around the actor (exploration noise is added separately by the learner).
+
+With ``basis`` (A x P, e.g. ``TrajectoryModel.smooth_basis``), CEM searches P offset coefficients z
+instead of the A numbers: candidate = clip(init + basis z). Smooth force detours are then reachable in
+4 iterations, which 343 independent per-step perturbations are not.
 """
 from __future__ import annotations
 
@@ -29,13 +33,15 @@ def cem_search(
     init_sigma: float = 0.1,
     min_sigma: float = 1e-3,
     rng: np.random.Generator | None = None,
+    basis: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray | float]:
     """Maximise ``score_fn`` starting from ``init_action``; returns (best action, its score).
 
     ``init_action`` is ``(A,)`` for one context or ``(B, A)`` for B contexts searched together.
     ``score_fn`` gets all candidates at once, shape ``(M, A)`` or ``(B, M, A)``, and returns scores of
     shape ``(M,)`` or ``(B, M)`` (higher is better; non-finite scores count as -inf). ``init_sigma`` and
-    ``min_sigma`` are fractions of the half range ``(high - low) / 2`` per dimension.
+    ``min_sigma`` are fractions of the half range ``(high - low) / 2`` per dimension (with ``basis``:
+    the std of the coefficients, whose columns carry their own scale).
     Returns ``(A,)`` and a float, or ``(B, A)`` and ``(B,)``.
     """
     if samples < 2 or not 1 <= elites <= samples or iterations < 1:
@@ -52,12 +58,28 @@ def cem_search(
     B, A = init.shape
     low = np.broadcast_to(np.asarray(low, np.float64), (A,))
     high = np.broadcast_to(np.asarray(high, np.float64), (A,))
-    half = (high - low) / 2.0
-    floor = min_sigma * half
+    start = np.clip(init, low, high)
+    if basis is not None:
+        basis = np.asarray(basis, np.float64)
+        if basis.ndim != 2 or basis.shape[0] != A:
+            raise ValueError(f"basis must be (A={A}, P); got shape {basis.shape}")
+        P = basis.shape[1]
+        mean = np.zeros((B, P))
+        std = np.full((B, P), float(init_sigma))
+        floor = np.full(P, float(min_sigma))
 
-    mean = np.clip(init, low, high)
-    std = np.broadcast_to(init_sigma * half, (B, A)).copy()
-    best_a = mean.copy()
+        def to_actions(z: np.ndarray) -> np.ndarray:
+            return np.clip(start[:, None, :] + z @ basis.T, low, high)
+    else:
+        half = (high - low) / 2.0
+        floor = min_sigma * half
+        mean = start.copy()
+        std = np.broadcast_to(init_sigma * half, (B, A)).copy()
+
+        def to_actions(z: np.ndarray) -> np.ndarray:
+            return np.clip(z, low, high)
+
+    best_a = start.copy()
     best_s = np.full(B, -np.inf)
 
     def score(cands: np.ndarray) -> np.ndarray:
@@ -69,17 +91,19 @@ def cem_search(
 
     rows = np.arange(B)[:, None]
     for it in range(iterations):
-        cands = mean[:, None, :] + std[:, None, :] * rng.standard_normal((B, samples, A))
+        z = mean[:, None, :] + std[:, None, :] * rng.standard_normal((B, samples, mean.shape[1]))
         if it == 0:
-            cands[:, 0] = mean  # the actor's action competes too
-        cands = np.clip(cands, low, high)
+            z[:, 0] = mean  # the actor's action competes too
+        cands = to_actions(z)
+        if basis is None:
+            z = cands  # refit to what was scored
         s = score(cands)
         order = np.argsort(-s, axis=1)[:, :elites]
         top = s[rows, order[:, :1]][:, 0]
         better = top > best_s
         best_s = np.where(better, top, best_s)
         best_a[better] = cands[np.arange(B), order[:, 0]][better]
-        elite = cands[rows, order]  # (B, N, A)
+        elite = z[rows, order]  # (B, N, dim)
         mean = elite.mean(axis=1)
         std = np.maximum(elite.std(axis=1), floor)
 

@@ -71,7 +71,15 @@ class DDPGConfig:
     noise_sigma_end: float = 0.1
     noise_decay_episodes: int = 20_000
     force_noise_scale: float = 0.2  # force dims explore at this fraction of the goal dims' relative noise:
-    # white noise of the full envelope (+-49) sends the hand flailing and drowns the goal's signal
+    # noise of the full envelope (+-49) sends the hand flailing and drowns the goal's signal
+    force_knots: int = 4  # exploration, warm-up and CEM move the forces through this many knots per
+    # dimension (smooth profiles, TrajectoryModel.smooth_basis); 0: independent per-step noise
+    critic_heads: int = 2  # critic ensemble size (shared encoder)
+    critic_pessimism: float = 1.0  # actor and CEM maximise mean - k std over the heads
+    actor_imitation: float = 5.0  # self-imitation: the actor also regresses onto replayed actions whose
+    # observed reward beats the critic's value of the actor's own action (weight: that margin). It pulls
+    # the actor towards what really worked rather than towards the critic's extrapolation, which is what
+    # made the forces stage collapse late (measured on task 45 with both the video and success rewards).
     use_cem: bool = True  # default for act(); paper: CEM for training and test actions
     cem_samples: int = 64
     cem_elites: int = 6
@@ -156,11 +164,17 @@ class DDPGCEM:
         self.half_range = (self.high - self.low) / 2.0
         self.noise_scale = self.half_range.copy()  # per-dimension std of unit exploration noise
         self.noise_scale[DOF:] *= cfg.force_noise_scale
+        # Smooth exploration: unit noise z in the basis' coefficients, action offset = basis z.
+        self.basis: np.ndarray | None = None
+        if cfg.force_knots > 0:
+            self.basis = self.trajectory.smooth_basis(0 if cfg.goal_only else cfg.force_knots)
+            self.noise_basis = self.basis.copy()
+            self.noise_basis[:, DOF:] *= cfg.force_noise_scale
         # Deterministic init from cfg.seed without clobbering the caller's global torch RNG.
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(cfg.seed)
             self.actor = Actor(self.trajectory, language, vision=cfg.vision).to(self.device)
-            self.critic = Critic(self.trajectory, language, vision=cfg.vision).to(self.device)
+            self.critic = Critic(self.trajectory, language, vision=cfg.vision, heads=cfg.critic_heads).to(self.device)
         self.actor_opt = _adam(self.actor, cfg.actor_lr, cfg.weight_decay)
         self.critic_opt = _adam(self.critic, cfg.critic_lr, cfg.weight_decay)
         self.rng = np.random.default_rng(cfg.seed)
@@ -193,10 +207,16 @@ class DDPGCEM:
     def _clip(self, a: np.ndarray) -> np.ndarray:
         return np.clip(a, self.low, self.high).astype(np.float32)
 
+    def noise(self, n: int, sigma: float) -> np.ndarray:
+        """Exploration offsets (n, A) at ``sigma`` of each dimension's noise scale: smooth force
+        profiles through the knot basis, or independent per-step values when ``force_knots`` is 0."""
+        if self.basis is not None:
+            return sigma * self.rng.standard_normal((n, self.noise_basis.shape[1])) @ self.noise_basis.T
+        return self.rng.standard_normal((n, len(self.low))) * (sigma * self.noise_scale)
+
     def random_actions(self, n: int) -> np.ndarray:
-        """Warm-up actions: N(0, (warmup_sigma * half range)^2), clipped."""
-        a = self.rng.standard_normal((n, len(self.low))) * (self.config.warmup_sigma * self.noise_scale)
-        return self._clip(a)
+        """Warm-up actions: zero-mean noise at ``warmup_sigma``, clipped."""
+        return self._clip(self.noise(n, self.config.warmup_sigma))
 
     @torch.no_grad()
     def act(
@@ -225,7 +245,7 @@ class DDPGCEM:
         if use_cem:
             a, _ = self.cem(img, tf, a)
         if explore:
-            a = a + self.rng.standard_normal(a.shape) * (self.noise_sigma() * self.noise_scale)
+            a = a + self.noise(B, self.noise_sigma())
             self.episodes += B
         return self._clip(a)
 
@@ -238,10 +258,11 @@ class DDPGCEM:
 
             def score(cands: np.ndarray) -> np.ndarray:
                 t = torch.from_numpy(cands.astype(np.float32)).to(self.device)
-                return self.critic.q_from_embedding(emb, t).float().cpu().numpy()
+                return self.critic.q_from_embedding(emb, t, c.critic_pessimism).float().cpu().numpy()
 
             return cem_search(score, init_actions, self.low, self.high, samples=c.cem_samples, elites=c.cem_elites,
-                              iterations=c.cem_iterations, init_sigma=c.cem_init_sigma, rng=self.rng)
+                              iterations=c.cem_iterations, init_sigma=c.cem_init_sigma, rng=self.rng,
+                              basis=self.basis)
 
     @torch.no_grad()
     def q_values(self, images: ImagesLike, instructions: Instructions, actions: np.ndarray) -> np.ndarray:
@@ -271,8 +292,9 @@ class DDPGCEM:
             raise ValueError("update() got non-finite actions or rewards")
 
         self.critic.train()
-        q = self.critic(img, tf, a)
-        critic_loss = F.mse_loss(q, r)
+        q_all = self.critic.q_heads(self.critic.embed(img, tf), a)  # (B, K)
+        critic_loss = F.mse_loss(q_all, r[:, None].expand_as(q_all))
+        q = q_all.mean(-1)
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
         if c.grad_clip_norm:
@@ -288,8 +310,14 @@ class DDPGCEM:
                 with torch.no_grad():
                     emb = self.critic.embed(img, tf)
                 a_pi, pre = self.actor.from_embedding(self.actor.encoder(img, tf), return_preact=True)
-                q_pi = self.critic.q_from_embedding(emb, a_pi)
+                q_pi = self.critic.q_from_embedding(emb, a_pi, c.critic_pessimism)
                 actor_loss = -q_pi.mean()
+                if c.actor_imitation:
+                    weight = torch.relu(r - q_pi.detach())  # how much better the replayed action did
+                    scale = torch.as_tensor(np.maximum(self.half_range, 1e-6), device=a_pi.device)
+                    rel = ((a_pi - a) / scale).pow(2)
+                    dist = rel[:, :DOF].mean(1) + (rel[:, DOF:].mean(1) if not c.goal_only else 0.0)
+                    actor_loss = actor_loss + c.actor_imitation * (weight * dist).mean()
                 if c.actor_preact_penalty:
                     actor_loss = actor_loss + c.actor_preact_penalty * pre.pow(2).sum(1).mean()
                 if c.actor_force_penalty and not c.goal_only:
@@ -322,11 +350,10 @@ class DDPGCEM:
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore a checkpoint made by :meth:`state_dict`; refuses one from an incompatible config."""
         saved = state["config"]
-        for key in ("vision", "steps", "goal_only"):
-            if saved.get(key) != getattr(self.config, key):
+        for key in ("vision", "steps", "goal_only", "critic_heads"):
+            if saved.get(key, 1 if key == "critic_heads" else None) != getattr(self.config, key):
                 raise ValueError(f"checkpoint has {key}={saved.get(key)!r}, this learner {getattr(self.config, key)!r}")
-        self.actor.load_state_dict(state["actor"])
-        self.critic.load_state_dict(state["critic"])
+        self._load_nets(state)
         self.actor_opt.load_state_dict(state["actor_opt"])
         self.critic_opt.load_state_dict(state["critic_opt"])
         cnt = state["counters"]
@@ -344,5 +371,12 @@ class DDPGCEM:
         saved = state["config"]
         if saved.get("vision") != self.config.vision or saved.get("steps") != self.config.steps:
             raise ValueError(f"checkpoint vision/steps {saved.get('vision')!r}/{saved.get('steps')} differ from this learner's")
-        self.actor.load_state_dict(state["actor"])
-        self.critic.load_state_dict(state["critic"])
+        self._load_nets(state)
+
+    def _load_nets(self, state: Mapping[str, Any]) -> None:
+        try:
+            self.actor.load_state_dict(state["actor"])
+            self.critic.load_state_dict(state["critic"])
+        except RuntimeError as err:
+            raise ValueError("checkpoint networks do not match this learner's (made by an older version of "
+                             f"concept2robot or another architecture); retrain it. Detail: {str(err)[:300]}") from err

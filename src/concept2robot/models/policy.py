@@ -183,8 +183,11 @@ class Actor(nn.Module):
 class Critic(nn.Module):
     """Q(s, a) ~ expected reward of action a in context s (bandit: no bootstrapping).
 
-    Own task encoder (384) + action MLP 350-256-256-128 on the action divided by its bounds (so goal
-    metres and forces of +-49 enter on the same scale), head 512-128-64-16-1. ``embed`` and
+    Own task encoder (384) + per head an action MLP 350-256-256-128 on the action divided by its
+    bounds (so goal metres and forces of +-49 enter on the same scale) and a head 512-128-64-16-1.
+    ``heads`` > 1 is an ensemble sharing the encoder: where the heads disagree the critic is
+    extrapolating, and ``pessimism`` (k in mean - k std) keeps the actor and CEM from climbing such
+    artefacts (with 2 heads, k = 1 is their minimum, as in clipped double Q). ``embed`` and
     ``q_from_embedding`` are split so CEM scores many candidate actions per context while running the
     image and text branches once.
     """
@@ -195,30 +198,40 @@ class Critic(nn.Module):
         language: LanguageEncoder | None = None,
         token_dim: int | None = None,
         vision: str | nn.Module = "compact",
+        heads: int = 1,
     ) -> None:
         super().__init__()
+        if heads < 1:
+            raise ValueError(f"critic heads must be >= 1; got {heads}")
         self.trajectory = trajectory if trajectory is not None else TrajectoryModel()
         self.action_dim = self.trajectory.action_dim
         self.encoder = TaskEncoder(language, token_dim, vision)
-        self.action_mlp = _mlp([self.action_dim, 256, 256, 128], final_act=True)
-        self.head = _mlp([self.encoder.out_dim + 128, 128, 64, 16, 1])
-        _small_init(self.head[-1])  # Q starts near 0 instead of at +-several (rewards live in ~[0, 1])
+        self.action_mlps = nn.ModuleList([_mlp([self.action_dim, 256, 256, 128], final_act=True) for _ in range(heads)])
+        self.heads = nn.ModuleList([_mlp([self.encoder.out_dim + 128, 128, 64, 16, 1]) for _ in range(heads)])
+        for head in self.heads:
+            _small_init(head[-1])  # Q starts near 0 instead of at +-several (rewards live in ~[0, 1])
         _, high = self.trajectory.action_low_high()
         self.register_buffer("action_scale", torch.as_tensor(np.maximum(high, 1e-6), dtype=torch.float32))
 
     def embed(self, images: ImagesLike, instructions: Instructions) -> torch.Tensor:
         return self.encoder(images, instructions)
 
-    def q_from_embedding(self, embedding: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """embedding (B, 384) with action (B, A) -> (B,), or with candidates (B, M, A) -> (B, M)."""
+    def q_heads(self, embedding: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Every head's estimate: (B, A) -> (B, K), or candidates (B, M, A) -> (B, M, K)."""
         action = action.to(embedding.device, torch.float32)
         if action.shape[-1] != self.action_dim:
             raise ValueError(f"action has last dim {action.shape[-1]}; expected {self.action_dim}")
-        a = self.action_mlp(action / self.action_scale)
-        e = embedding
-        if a.dim() == 3:
-            e = embedding.unsqueeze(1).expand(-1, a.shape[1], -1)
-        return self.head(torch.cat([e, a], dim=-1)).squeeze(-1)
+        scaled = action / self.action_scale
+        e = embedding if scaled.dim() == 2 else embedding.unsqueeze(1).expand(-1, scaled.shape[1], -1)
+        return torch.cat([head(torch.cat([e, mlp(scaled)], dim=-1)) for mlp, head in zip(self.action_mlps, self.heads)], -1)
+
+    def q_from_embedding(self, embedding: torch.Tensor, action: torch.Tensor, pessimism: float = 0.0) -> torch.Tensor:
+        """embedding (B, 384) with action (B, A) -> (B,), or with candidates (B, M, A) -> (B, M):
+        the heads' mean minus ``pessimism`` times their (population) std."""
+        q = self.q_heads(embedding, action)
+        if q.shape[-1] == 1 or not pessimism:
+            return q.mean(-1)
+        return q.mean(-1) - pessimism * q.std(-1, unbiased=False)
 
     def forward(self, images: ImagesLike, instructions: Instructions, action: torch.Tensor) -> torch.Tensor:
         return self.q_from_embedding(self.embed(images, instructions), action)

@@ -86,6 +86,22 @@ class KeyPose:
 
 SuccessFn = Callable[[EpisodeRecord, Scene], bool]
 ScriptFn = Callable[[Scene], list[KeyPose]]
+
+
+@dataclass(frozen=True)
+class HandDemo:
+    """Where the demonstrating hand (``demos.hand``) departs from the robot's way (demonstrations only;
+    the robot's oracle never reads it).
+
+    The hand is dragged stiffly by a constraint where the arm is compliant, and its fingers do not
+    articulate, so a few tasks give it its own key poses, keep some objects out of the scene
+    randomisation's shape and size changes (a stack's block heights, a bar's length: the reset
+    layout assumes them), or let it pinch a knob on an articulated object.
+    """
+
+    script: ScriptFn | None = None  # the hand's key poses (None: the robot's script)
+    keep_shape: tuple[str, ...] = ()  # objects whose shape and size stay as specified (colours still vary)
+    pinch: bool = False  # closing on a link of an articulated object holds it there in a pinch (a ball joint)
 # Called with the World after every control step (and once before the first): returns named
 # numbers or arrays (joint angles of an asset, object-object contacts) that the runtime stacks
 # into ``EpisodeRecord.extras[name]`` with shape (T + 1, ...).
@@ -111,6 +127,11 @@ class TaskSpec:
     def placeholder_objects(self) -> tuple[str, ...]:
         return self.placeholders or self.object_names[: self.template.count("something")]
     probe: ProbeFn | None = None  # extra per-step state recorded into EpisodeRecord.extras
+    demo: HandDemo = HandDemo()  # how the demonstrating hand departs from the robot's script
+
+    def demo_script(self, scene: Scene) -> list[KeyPose]:
+        """The key poses the demonstrating hand follows: its own where the spec gives them."""
+        return (self.demo.script or self.script)(scene)
 
     @property
     def env_id(self) -> str:

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from ...sim.assets import book, book_knob, drawer_cabinet
-from ..spec import KeyPose, Placement, Scene, Start, TaskSpec
+from ..spec import HandDemo, KeyPose, Placement, Scene, Start, TaskSpec
 from .common import joint_probe
 
 CABINET = drawer_cabinet("cabinet", outer=(0.16, 0.2, 0.1), travel=0.12, handle_gap=0.035, handle_width=0.1,
@@ -85,6 +85,23 @@ def fold(task_id: int, template: str, unfold: bool, partner: int) -> TaskSpec:
         keys.append(KeyPose(0.95, b + book_knob(knob_book, q1 + 0.15 * np.sign(q1 - q0), knob_under=under) + pinch, 0.3))
         return keys
 
+    def demo_script(s: Scene) -> list[KeyPose]:
+        # the hand comes down open onto the knob, pinches it (``HandDemo.pinch``), carries it along the whole
+        # turn, lets go and lifts straight up (the leaf's mass sits on the hinge: it stays where it is left)
+        b = s.pos("book")
+        q0 = s.joints["book"][0]
+        q1 = 0.4 if unfold else 2.8
+
+        def knob(q: float) -> np.ndarray:
+            return b + book_knob(knob_book, q, knob_under=under)
+
+        keys = [KeyPose(0.1, knob(q0) + [0, 0, 0.03], 1.0), KeyPose(0.18, knob(q0), 1.0), KeyPose(0.24, knob(q0), 1.0),
+                KeyPose(0.3, knob(q0), 0.0)]
+        n = 8
+        for i in range(1, n + 1):
+            keys.append(KeyPose(0.3 + 0.34 * i / n, knob(q0 + (q1 - q0) * i / n), 0.0))
+        return keys + [KeyPose(0.68, knob(q1), 1.0), KeyPose(0.76, knob(q1) + [0, 0, 0.08], 1.0)]
+
     def success(r, s: Scene) -> bool:
         q = _joint(r, "book")
         if unfold:
@@ -98,7 +115,7 @@ def fold(task_id: int, template: str, unfold: bool, partner: int) -> TaskSpec:
     hand = (0.09, 0.0, 0.08) if not unfold else (-0.09, 0.0, 0.09)  # above the knob
     return TaskSpec(task_id, template, "articulated", (knob_book,), layout,
                     Start("book", hand, OPEN), script, success, text, partner=partner, graspable=False,
-                    probe=joint_probe("book"))
+                    probe=joint_probe("book"), demo=HandDemo(script=demo_script, pinch=True))
 
 
 TASKS = [

@@ -14,7 +14,7 @@ import numpy as np
 from ...sim.assets import ramp, ramp_surface_z
 from ...sim.world import TABLE_TOP_Z, ObjectSpec, quat_yaw
 from .. import predicates as P
-from ..spec import KeyPose, Placement, Scene, Start, TaskSpec
+from ..spec import HandDemo, KeyPose, Placement, Scene, Start, TaskSpec
 from .common import release_step, still
 from .tabletop import FINGER_HALF_X, FINGER_HALF_Y
 
@@ -211,6 +211,9 @@ def stacked(r, k: int) -> bool:
                for i in range(2))
 
 
+POKE_HAND = 0.007  # m: how far the demonstrating hand's fingers go into the top block's face (54)
+
+
 def poke_stack(task_id: int, template: str, collapse: bool) -> TaskSpec:
     d = np.array([0.0, 1.0, 0.0])
 
@@ -222,6 +225,14 @@ def poke_stack(task_id: int, template: str, collapse: bool) -> TaskSpec:
         return [KeyPose(0.2, side + [0, 0, 0.14], 0.0), KeyPose(0.34, side, 0.0),
                 KeyPose(0.44, side + d * reach, 0.0), KeyPose(0.54, side, 0.0),
                 KeyPose(0.68, side + [0, 0, 0.14], 0.0)]
+
+    def demo_script(s: Scene) -> list[KeyPose]:
+        # the hand is stiffer than the arm: its gentle poke goes REACH_HAND into the top block, not 1.7 cm
+        b0 = s.pos("block0")
+        side = np.array([b0[0], b0[1] - 0.02 - FINGER_HALF_Y - 0.03, b0[2] + 0.084])
+        return [KeyPose(0.2, side + [0, 0, 0.14], 0.0), KeyPose(0.34, side, 0.0),
+                KeyPose(0.46, side + d * (0.03 + POKE_HAND), 0.0), KeyPose(0.56, side, 0.0),
+                KeyPose(0.7, side + [0, 0, 0.14], 0.0)]
 
     def success(r, s: Scene) -> bool:
         names = [f"block{i}" for i in range(3)]
@@ -239,8 +250,9 @@ def poke_stack(task_id: int, template: str, collapse: bool) -> TaskSpec:
             "(the stack fell)" if collapse else
             "a poke (1-8 steps of contact in all) that moves the stack (> 2 mm) and the hand pulls back; the three blocks "
             "still stand stacked (each within 1.5 cm sideways and 6 mm in height of its place on the one below)")
+    # the stack's layout and ``stacked`` assume 4 cm cubes: demonstrations vary only their colours
     return TaskSpec(task_id, template, "stack", STACK, STACK_LAYOUT, Start("block0", (0, 0, 0.2), 0.0), script, success,
-                    text)
+                    text, demo=HandDemo(script=None if collapse else demo_script, keep_shape=tuple(b.name for b in STACK)))
 
 
 # --- poking a bar into a spin (58) -------------------------------------------------------------------
@@ -250,15 +262,24 @@ SPIN_MIN = 0.5  # rad (29 deg)
 
 
 def spin(task_id: int, template: str) -> TaskSpec:
-    def script(s: Scene) -> list[KeyPose]:
+    def strike(s: Scene, along: float, depth: float, t_hit: float) -> list[KeyPose]:
+        """Strike the bar ``along`` m from its centre, the fingers going ``depth`` m on from the ready pose."""
         b = s.pos("bar")
         yaw = quat_yaw(s.poses["bar"][3:])
-        end = b + np.array([-math.sin(yaw), math.cos(yaw), 0.0]) * 0.08  # near one end of the bar
+        end = b + np.array([-math.sin(yaw), math.cos(yaw), 0.0]) * along  # near one end of the bar
         d = np.array([-1.0, 0.0, 0.0])  # strike it away from the camera
         ready = end - d * (0.015 + FINGER_HALF_X + 0.03) + [0, 0, 0.002]
         return [KeyPose(0.2, ready + [0, 0, 0.08], 0.0), KeyPose(0.34, ready, 0.0),
-                KeyPose(0.41, ready + d * 0.11, 0.0), KeyPose(0.52, ready + d * 0.01, 0.0),
-                KeyPose(0.66, ready + [0, 0, 0.08], 0.0)]
+                KeyPose(t_hit, ready + d * depth, 0.0), KeyPose(t_hit + 0.11, ready + d * 0.01, 0.0),
+                KeyPose(t_hit + 0.25, ready + [0, 0, 0.08], 0.0)]
+
+    def script(s: Scene) -> list[KeyPose]:
+        return strike(s, 0.08, 0.11, 0.41)
+
+    def demo_script(s: Scene) -> list[KeyPose]:
+        # the stiff hand strikes harder than the compliant arm for the same path (measured: the bar slid
+        # 10-17 cm): a slower, shallower strike a little nearer the end
+        return strike(s, 0.085, 0.08, 0.46)
 
     def success(r, s: Scene) -> bool:
         q = r.object_poses[:, r.index("bar"), 3:]
@@ -270,7 +291,8 @@ def spin(task_id: int, template: str) -> TaskSpec:
     return TaskSpec(task_id, template, "spin", (BAR,), {"bar": Placement(x=(0.46, 0.54), y=(-0.1, 0.05), yaw=(-0.2, 0.2))},
                     Start("bar", (0, 0, 0.1), 0.0), script, success,
                     f"a brief poke (1-4 steps of contact) near one end turns the bar by more than {SPIN_MIN} rad about the "
-                    "vertical while its centre travels less than 8 cm; the hand pulls back")
+                    "vertical while its centre travels less than 8 cm; the hand pulls back",
+                    demo=HandDemo(script=demo_script, keep_shape=("bar",)))
 
 
 TASKS = [

@@ -14,9 +14,9 @@ import numpy as np
 from ...sim.assets import bevelled_platform
 from ...sim.world import TABLE_TOP_Z, ObjectSpec, SimConfig
 from .. import predicates as P
-from ..spec import KeyPose, Placement, Scene, Start, TaskSpec
+from ..spec import HandDemo, KeyPose, Placement, Scene, Start, TaskSpec
 from .common import contact_probe, on_table, on_top_of, release_step, still, top_z, touch_steps, up_cos
-from .tabletop import CUBE, FINGER_HALF_Y, rest_z
+from .tabletop import CUBE, FINGER_BELOW, FINGER_HALF_Y, rest_z
 
 _cfg = SimConfig()
 TABLE_RIGHT_EDGE = _cfg.table_center_xy[1] + _cfg.table_half_extents[1]  # y of the table's right edge (0.6 m)
@@ -199,6 +199,16 @@ def topple(task_id: int, template: str, poke: bool) -> TaskSpec:
         return [KeyPose(0.2, side + [0, 0, 0.06], 0.0), KeyPose(0.32, side, 0.0),
                 KeyPose(0.7, side + d * 0.12, 0.0), KeyPose(0.82, side + d * 0.12 + [0, 0, 0.08], 0.0)]
 
+    def demo_script(s: Scene) -> list[KeyPose]:
+        # the stiff hand's quick push knocks the bottle away after 3-4 steps of contact (measured), so it
+        # carries the pushed point slowly along its arc instead (``tip_keys``), 20 deg (past the balance
+        # point, about 16 deg): the bottle falls the rest of the way by itself
+        b, h = s.pos("bottle"), s.half("bottle")
+        tip = tip_keys(b, h[1:], 2 * h[2] - 0.025, 0.3, 0.7, 20.0)
+        first, last = np.asarray(tip[0].pos), np.asarray(tip[-1].pos)
+        return [KeyPose(0.2, first + [0, -0.03, 0.06], 0.0), KeyPose(0.28, first + [0, -0.02, 0], 0.0), *tip,
+                KeyPose(0.75, last + [0, -0.02, 0.08], 0.0)]
+
     def success(r, s: Scene) -> bool:
         steps = P.contact_steps(r, "bottle")
         base = not P.ever_held(r, "bottle") and fell_over(r, s, "bottle")
@@ -209,7 +219,7 @@ def topple(task_id: int, template: str, poke: bool) -> TaskSpec:
     text = ("a brief poke (1-4 steps of contact) and the hand pulls back; the bottle ends lying on its side" if poke else
             "the hand pushes the standing bottle for 5+ steps of contact until it falls: it ends lying on its side")
     return TaskSpec(task_id, template, "topple", (BOTTLE,), BOTTLE_SPOT, Start("bottle", (0, 0, 0.13), 0.0), script,
-                    success, text)
+                    success, text, demo=HandDemo() if poke else HandDemo(script=demo_script))
 
 
 # --- turning a cube upside down by tumbling it (164) --------------------------------------------
@@ -231,12 +241,52 @@ def upside_down(task_id: int, template: str) -> TaskSpec:
                 KeyPose(0.36, side + d * 0.15 + up, 0.0), KeyPose(0.46, side2 + up, 0.0), KeyPose(0.56, side2, 0.0),
                 KeyPose(0.84, side2 + d * 0.15, 0.0), KeyPose(0.96, side2 + d * 0.15 + [0, 0, 0.05], 0.0)]
 
+    def demo_script(s: Scene) -> list[KeyPose]:
+        # The stiff hand pushing straight along +y only slides the cube: friction on the pushed face holds
+        # that face down (the arm's compliance lets it ride up). So the hand rolls the cube as a finger
+        # would: it carries the cube's upper -y edge along that edge's arc about the far bottom edge, 70 deg
+        # (past the balance point), twice; one roll moves the cube about 5.7 cm (5 cm + slide, measured).
+        c, b = s.pos("die"), s.half("die")[2]
+        keys: list[KeyPose] = []
+        for i, (t0, t1) in enumerate(((0.12, 0.33), (0.53, 0.74))):
+            roll = tumble_keys(c + [0, 0.057 * i, 0], b, t0, t1, 70.0)
+            first, last = np.asarray(roll[0].pos), np.asarray(roll[-1].pos)
+            keys += [KeyPose(t0 - 0.1 if i else 0.06, first + [0, -0.03, 0.04], 0.0), KeyPose(t0 - 0.04, first + [0, -0.02, 0], 0.0)]
+            keys += roll + [KeyPose(t1 + 0.05, last + [0, -0.03, 0.04 if i == 0 else 0.05], 0.0)]
+        return keys
+
     def success(r, s: Scene) -> bool:
         return bool(not P.ever_held(r, "die") and up_cos(r, "die") < -0.9 and on_table(r, s, "die"))
 
     return TaskSpec(task_id, template, "topple", (DIE,), {"die": Placement(x=(0.45, 0.55), y=(-0.15, 0.0))},
                     Start("die", (0, 0, 0.12), 0.0), script, success,
-                    "the cube (never grasped) ends resting on the table upside down: its top face points down (within 25 deg)")
+                    "the cube (never grasped) ends resting on the table upside down: its top face points down (within 25 deg)",
+                    demo=HandDemo(script=demo_script, keep_shape=("die",)))
+
+
+def tumble_keys(c: np.ndarray, b: float, t0: float, t1: float, degrees: float, n: int = 6) -> list[KeyPose]:
+    """Key poses rolling a cube (centre ``c``, half size ``b``) over its +y bottom edge (see ``tip_keys``)."""
+    return tip_keys(c, np.array([b, b]), 2 * b, t0, t1, degrees, n)
+
+
+def tip_keys(c: np.ndarray, half: np.ndarray, height: float, t0: float, t1: float, degrees: float,
+             n: int = 6) -> list[KeyPose]:
+    """Key poses tipping a box (centre ``c``, half extents ``half`` = (y, z)) over its +y bottom edge.
+
+    The fingers' face stays 2 mm behind the point of the box's -y face ``height`` above its bottom (5 mm
+    of the fingers below that point) while the point turns ``degrees`` about the far bottom edge, between
+    fractions ``t0`` and ``t1`` of the episode. Carried along its arc, the pushed face is not held down
+    by the fingers' friction, which keeps a stiff straight push from tipping it (the hand's way).
+    """
+    pivot = np.array([c[1] + half[0], c[2] - half[1]])
+    arm = np.array([-2 * half[0], height])
+    keys = []
+    for i in range(n + 1):
+        a = np.radians(degrees * i / n)
+        point = pivot + np.array([np.cos(a) * arm[0] + np.sin(a) * arm[1], -np.sin(a) * arm[0] + np.cos(a) * arm[1]])
+        keys.append(KeyPose(t0 + (t1 - t0) * i / n, np.array([c[0], point[0] - FINGER_HALF_Y - 0.002,
+                                                             point[1] + FINGER_BELOW - 0.005]), 0.0))
+    return keys
 
 
 # --- laying a held bottle down on its side (21) ------------------------------------------------

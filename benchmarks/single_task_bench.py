@@ -8,7 +8,8 @@ evaluated every --eval-every episodes on --eval-episodes held-out scenes by the 
 Kinds: "video" / "image" / "success" name the reward; "goal_only" is the H1 ablation with the video
 reward; "no_cem" the video reward with CEM switched off (training and test). The JSON maps
 task -> kind[+tag] -> {success (mean final over seeds), best_success, per_seed, episodes, cpu_hours,
-curves}. Interrupted runs resume from their last checkpoint when the command is repeated.
+curves}; a later command with more seeds adds to an entry of the same budget and overrides.
+Interrupted runs resume from their last checkpoint when the command is repeated.
 """
 from __future__ import annotations
 
@@ -65,7 +66,12 @@ def main() -> None:
     for task in args.tasks:
         for kind in args.rewards:
             reward = "video" if kind in ("goal_only", "no_cem") else kind
-            finals, bests, curves, seconds = [], [], {}, 0.0
+            key = kind + suffix
+            prev = result.get(str(task), {}).get(key, {})
+            if prev.get("episodes") != args.episodes or prev.get("overrides", {}) != overrides:
+                prev = {}  # another budget or learner: start the entry afresh
+            finals, bests = dict(prev.get("per_seed", {})), dict(prev.get("best_per_seed", {}))
+            curves, seconds = dict(prev.get("curves", {})), prev.get("cpu_hours", 0.0) * 3600 / 2
             for seed in args.seeds:
                 cfg = SingleTaskConfig(
                     task=task, reward=reward, classifier=args.classifier if reward != "success" else None,
@@ -78,20 +84,20 @@ def main() -> None:
                 t0 = time.perf_counter()
                 summary = train_single(cfg, Path(args.runs) / f"{task}_{kind}{suffix}_s{seed}", progress=True)
                 seconds += time.perf_counter() - t0
-                finals.append(summary["final_success"])
-                bests.append(summary["best_success"])
+                finals[str(seed)] = summary["final_success"]
+                bests[str(seed)] = summary["best_success"]
                 curves[str(seed)] = [(c["episode"], c["success_rate"], round(c["reward_mean"], 4)) for c in summary["curve"]]
-                print(f"task {task} {kind}{suffix} seed {seed}: final {finals[-1]} (best {bests[-1]})", flush=True)
+                print(f"task {task} {key} seed {seed}: final {finals[str(seed)]} (best {bests[str(seed)]})", flush=True)
             entry = {
-                "success": float(np.mean(finals)), "best_success": float(np.mean(bests)),
-                "per_seed": dict(zip(map(str, args.seeds), finals)), "episodes": args.episodes,
-                # wall time of this command on the 2-core machine, times the 2 cores it keeps busy
+                "success": float(np.mean(list(finals.values()))), "best_success": float(np.mean(list(bests.values()))),
+                "per_seed": finals, "best_per_seed": bests, "episodes": args.episodes,
+                # wall time of the runs on the 2-core machine, times the 2 cores they keep busy
                 "cpu_hours": round(2 * seconds / 3600, 3), "curves": curves, "overrides": overrides,
                 "command": command,
             }
-            result.setdefault(str(task), {})[kind + suffix] = entry
+            result.setdefault(str(task), {})[key] = entry
             out.write_text(json.dumps(result, indent=1))
-            print(f"task {task} {kind}{suffix}: success {entry['success']:.2f} over seeds {args.seeds}", flush=True)
+            print(f"task {task} {key}: success {entry['success']:.2f} over seeds {sorted(finals)}", flush=True)
 
 
 if __name__ == "__main__":

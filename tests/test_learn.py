@@ -324,3 +324,90 @@ def test_ddpg_cem_improves_reward_on_a_synthetic_contextual_bandit(enc):
     assert min(after) > 0.8  # above what any context-blind action can reach
     assert greedy[0, 1] < 0 < greedy[1, 1]  # the two contexts get opposite directions
     assert np.all(greedy[:, DOF:] == 0)
+
+
+# --- smooth exploration, critic ensemble, self-imitation --------------------------------------------
+def test_smooth_basis_spans_goal_and_enveloped_knot_profiles():
+    basis = TM.smooth_basis(4)
+    assert basis.shape == (A, DOF + DOF * 4)
+    assert np.allclose(basis[:DOF, :DOF], np.diag(TM.goal_bounds)) and not basis[DOF:, :DOF].any()
+    env = TM.force_envelope()
+    forces = basis[DOF:, DOF:].reshape(TM.steps, DOF, DOF * 4)
+    assert np.all(np.abs(forces).max(axis=2) <= env[:, None] + 1e-9)  # never outside the bounds at unit z
+    assert forces[0, 0, 0] == pytest.approx(env[0]) and forces[0, 1, 0] == 0  # knot 0 of dim 0 moves only dim 0
+    assert TM.smooth_basis(0).shape == (A, DOF)
+
+
+def test_exploration_noise_is_smooth_in_time_and_bends_the_path(enc):
+    smooth = DDPGCEM(_config(force_knots=4), enc)
+    white = DDPGCEM(_config(force_knots=0), enc)
+
+    def stats(learner: DDPGCEM) -> tuple[float, float]:
+        n = learner.noise(200, 0.5)
+        f = n[:, DOF:].reshape(200, TM.steps, DOF)[:, :30] / TM.force_envelope()[None, :30, None]
+        lag1 = np.corrcoef(f[:, :-1].ravel(), f[:, 1:].ravel())[0, 1]
+        dev = np.mean([np.abs(TM.rollout(np.zeros(DOF), n[i, DOF:].reshape(TM.steps, DOF))[:, 1]).max() for i in range(50)])
+        return float(lag1), float(dev)
+
+    s_corr, s_dev = stats(smooth)
+    w_corr, w_dev = stats(white)
+    assert s_corr > 0.9 and abs(w_corr) < 0.2
+    assert s_dev > 2 * w_dev  # (measured 2.5x) coherent profiles move the hand; per-step noise cancels in the spring-damper
+
+
+def test_cem_in_a_basis_reaches_an_optimum_inside_its_span():
+    basis = TM.smooth_basis(4)
+    rng = np.random.default_rng(3)
+    z_opt = rng.uniform(-0.3, 0.3, basis.shape[1])
+    opt = basis @ z_opt
+    half = ((HIGH - LOW) / 2).astype(np.float64)
+    score = _quadratic(opt, half)
+    init = np.zeros(A)
+    best, s = cem_search(score, init, LOW, HIGH, iterations=8, init_sigma=0.2, rng=np.random.default_rng(0), basis=basis)
+    free, s_free = cem_search(score, init, LOW, HIGH, iterations=8, init_sigma=0.2, rng=np.random.default_rng(0))
+    s0 = float(score(init[None])[0])
+    assert s > s_free + 2.0 and s_free >= s0  # 35 coefficients are searched far better than 350 free numbers
+    assert (s - s0) > 0.7 * (0 - s0)  # (measured 0.8 of the way to the optimum)
+    with pytest.raises(ValueError, match="basis"):
+        cem_search(score, init, LOW, HIGH, basis=basis[:10])
+
+
+def test_critic_pessimism_is_the_heads_mean_minus_their_spread(enc):
+    from concept2robot.models.policy import Critic
+
+    critic = Critic(TM, enc, heads=3).eval()
+    img = np.zeros((2, 24, 32, 3), np.uint8)
+    a = torch.as_tensor((np.random.default_rng(0).uniform(-1, 1, (2, A)) * HIGH).astype(np.float32))
+    with torch.no_grad():
+        emb = critic.embed(img, [I0, I1])
+        q = critic.q_heads(emb, a)
+        assert q.shape == (2, 3) and q.std(-1).min() > 0  # independently initialised heads disagree
+        assert torch.allclose(critic.q_from_embedding(emb, a), q.mean(-1))
+        assert torch.allclose(critic.q_from_embedding(emb, a, 1.5), q.mean(-1) - 1.5 * q.std(-1, unbiased=False))
+        assert critic.q_from_embedding(emb, a[:, None].expand(2, 5, A), 1.0).shape == (2, 5)
+    with pytest.raises(ValueError, match="heads"):
+        Critic(TM, enc, heads=0)
+    one = DDPGCEM(_config(critic_heads=1), enc)
+    with pytest.raises(ValueError, match="critic_heads"):
+        DDPGCEM(_config(critic_heads=2), enc).load_state_dict(one.state_dict())
+
+
+def test_self_imitation_pulls_the_actor_onto_a_replayed_success(enc):
+    """A replayed action that scored above the critic's view of the actor's own action draws the actor
+    to it; with the term off the actor stays where it was (the critic is flat at init)."""
+    img = np.zeros((16, 24, 32, 3), np.uint8)
+    target = np.zeros(A, np.float32)
+    target[:DOF] = 0.6 * TM.goal_bounds
+    batch = dict(images=img, instructions=[I0] * 16, actions=np.repeat(target[None], 16, 0), rewards=np.ones(16, np.float32))
+
+    def distance_after(imitation: float) -> float:
+        learner = DDPGCEM(_config(warmup_episodes=0, actor_imitation=imitation, actor_lr=1e-3, critic_lr=0.0,
+                                  actor_update_every=1), enc)
+        for _ in range(60):
+            learner.update(batch)
+        goal = learner.act(img[:1], [I0], explore=False, use_cem=False)[0, :DOF]
+        return float(np.abs((goal - target[:DOF]) / TM.goal_bounds).mean())
+
+    start = 0.6
+    assert distance_after(5.0) < 0.25 * start
+    assert distance_after(0.0) > 0.7 * start

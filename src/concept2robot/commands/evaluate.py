@@ -12,6 +12,7 @@ def register(sub) -> None:
     p.add_argument("--checkpoint", choices=["best", "last"], default="best")
     p.add_argument("--no-cem", action="store_true")
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--device", default=None, help="cpu or cuda (default: the device it was trained on)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_eval)
 
@@ -21,7 +22,7 @@ def cmd_eval(args) -> int:
     from ..learn.single_task import InitialScenes, evaluate_policy, load_policy
     from ..tasks.registry import get_task
 
-    learner, ckpt = load_policy(args.policy, args.checkpoint)
+    learner, ckpt = load_policy(args.policy, args.checkpoint, device=args.device)
     task = get_task(args.task if args.task is not None else ckpt["task"]).id
     scenes = InitialScenes(task)
     with EpisodePool(workers=args.workers, render_every=0, goal_only=learner.config.goal_only) as pool:

@@ -18,10 +18,18 @@ exactly (the replay buffer is saved separately, see ``replay.py``); it loads wit
 ``torch.load(..., weights_only=True)``. ``load_networks`` moves weights across a goal-only -> forces
 stage switch (the reference's two-stage schedule).
 
+Three departures from the plain reference learner, each for a measured failure:
+- Exploration, warm-up and CEM move the forces through a few smooth knots per dimension
+  (``force_knots``): per-step white noise cancels inside the spring-damper and never finds a detour.
+- The critic is an ensemble (``critic_heads``) and the actor and CEM climb mean - k std
+  (``critic_pessimism``), not the mean, so they do not chase what the heads disagree on.
+- Self-imitation (``actor_imitation``): replayed actions whose reward beat the critic's value of the
+  actor's own action pull the actor towards them. Without it, task 45 reached 1.00 success and then
+  collapsed to 0.05 in the forces stage, the actor drifting to where the critic over-estimated.
+
 Measured on a synthetic 2-context bandit (tests/test_learn.py): goal-only learning reaches 0.9-0.99 of
-the optimum within ~600 episodes for 4/4 seeds; with the full 350-d action the same budget works for
-only 2/4 seeds, because the critic fits the few rewards through the 343 force inputs instead of the
-goal. Hence the actor's pre-tanh penalty below, and a goal-only first stage is advisable in the loop.
+the optimum within ~600 episodes; with the full 350-d action the critic needs far more data, hence the
+goal-only first stage in the loop.
 """
 from __future__ import annotations
 

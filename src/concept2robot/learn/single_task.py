@@ -259,8 +259,9 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     return summary
 
 
-def load_policy(run: str | os.PathLike, which: str = "best") -> tuple[DDPGCEM, dict]:
-    """A trained learner from a run directory (``best`` or ``last`` checkpoint)."""
+def load_policy(run: str | os.PathLike, which: str = "best", device: str | None = None) -> tuple[DDPGCEM, dict]:
+    """A trained learner from a run directory (``best`` or ``last`` checkpoint), on ``device``
+    (default: the one it was trained on)."""
     import torch
 
     run = Path(run)
@@ -275,6 +276,8 @@ def load_policy(run: str | os.PathLike, which: str = "best") -> tuple[DDPGCEM, d
     if "learner" not in ckpt or "config" not in ckpt:
         raise ValueError(f"{path} is not a concept2robot policy checkpoint (missing learner/config)")
     cfg = SingleTaskConfig.from_dict(ckpt["config"])
+    if device is not None:
+        cfg.ddpg.device = device
     learner = build_learner(cfg, ckpt["state"].get("stage", "forces"))
     learner.load_state_dict(ckpt["learner"])
     return learner, ckpt

@@ -21,20 +21,6 @@ from pathlib import Path
 import numpy as np
 
 
-def parse_overrides(pairs: list[str]) -> dict:
-    """``key=value`` strings -> dict, values read as JSON where possible (1, 0.5, true, null)."""
-    out = {}
-    for pair in pairs:
-        key, sep, value = pair.partition("=")
-        if not sep:
-            raise SystemExit(f"--set expects KEY=VALUE, got {pair!r}")
-        try:
-            out[key] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key] = value
-    return out
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--tasks", type=int, nargs="+", default=[45, 93])
@@ -53,6 +39,7 @@ def main() -> None:
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "single_task.json"))
     args = ap.parse_args()
 
+    from concept2robot.commands.train import parse_overrides
     from concept2robot.learn.ddpg import DDPGConfig
     from concept2robot.learn.single_task import SingleTaskConfig, train_single
 

@@ -54,7 +54,12 @@ def tasks_section(check: dict) -> list[str]:
         part_s = "-" if r["partner_success"] is None else f"{r['partner_success']:.2f} ({r['partner']})"
         note = " *" if r.get("random_note") else ""
         lines.append(f"| {r['task']} | {r['template']} | {r['oracle_success']:.2f} | {r['random_success']:.2f}{note} | {part_s} |")
-    return lines + ["", "`*`: the spec states why random success is intrinsically higher.", ""]
+    lines += ["", "`*`: the spec states why random success is intrinsically higher."]
+    merged = sorted({r["command"] for r in rows if r.get("command")})
+    for command in merged:  # rows measured later with `c2r tasks check --task ... --merge`
+        ids = [r["task"] for r in rows if r.get("command") == command]
+        lines.append(f"Rows {', '.join(map(str, ids))}: `{command}`.")
+    return lines + [""]
 
 
 def classifier_section(c: dict) -> list[str]:
@@ -78,25 +83,45 @@ def classifier_section(c: dict) -> list[str]:
 def yield_section(y: dict) -> list[str]:
     rows = sorted(y["tasks"].items(), key=lambda kv: int(kv[0]))
     cells = ", ".join(f"{t}: {v['yield']:.1f}" for t, v in rows)
-    return [f"### Demonstration yield over the suite (`{y['command']}`)", "",
-            f"{y['attempts_per_s']:.1f} attempts/s on 2 workers. Yield (kept / attempted, 10 attempts per task) "
-            f"below 0.5 on {y['yield_below_0.5']}: the hand's compliant drive and fixed fingers do not yet reproduce "
-            "those scripts (flips, articulated objects, stacks). All: " + cells + ".", ""]
+    workers, attempts = y.get("workers", 2), y.get("attempts", 10)
+    mean = sum(v["yield"] for _, v in rows) / len(rows)
+    low, below = y["yield_below_0.5"], y.get("yield_below_0.7")
+    text = (f"{y['attempts_per_s']:.1f} attempts/s on {workers} worker{'s' if workers > 1 else ''}. Yield (kept / "
+            f"attempted, {attempts} attempts per task) over {len(rows)} tasks: mean {mean:.2f}, below 0.5 on "
+            f"{low or 'none'}")
+    text += f", below 0.7 on {below or 'none'}." if below is not None else "."
+    return [f"### Demonstration yield over the suite (`{y['command']}`)", "", text + " All: " + cells + ".", ""]
+
+
+PAPER_SINGLE_TASK = {"40": 0.91, "42": 0.78, "86": 0.88, "87": 0.96, "93": 0.96, "94": 0.94, "104": 0.51, "105": 0.02}
 
 
 def single_section(s: dict) -> list[str]:
-    lines = [f"### Stage 1: single-task learning (`{s['command']}`)", "",
-             "Success rate of the deterministic policy (actor + CEM) on 20 held-out scenes, by the task's "
-             "success predicate; `video` learns from the classifier's score only, `success` from the predicate (H3), "
-             "`goal_only` is the video reward without forces (H1). CPU hours = wall time x 2 cores.", "",
-             "| task | reward | final success | best | episodes | CPU hours | curve (episode: success) |", "|---|---|---|---|---|---|---|"]
-    for task, kinds in s.items():
-        if task == "command":
-            continue
+    commands = sorted({e["command"] for kinds in s.values() for e in kinds.values()})
+    lines = ["### Stage 1: single-task learning", "",
+             "Success rate of the deterministic policy (actor + CEM) on 20 held-out scenes at the end of training "
+             "(mean over seeds; per seed in brackets), by the task's success predicate. `video` learns from the "
+             "classifier's score only, `success` from the predicate (H3), `goal_only` is the video reward without "
+             "forces (H1), `no_cem` the video reward with CEM off. Paper: the single-task experts of Table I. "
+             "CPU hours = wall time x 2 cores. Commands:", ""]
+    lines += [f"    {c}" for c in commands] + [""]
+    lines += ["| task | reward | final success | best during training | paper | episodes | CPU hours | curve, seed 0 (episode: success) |",
+              "|---|---|---|---|---|---|---|---|"]
+    video = []
+    for task, kinds in sorted(s.items(), key=lambda kv: int(kv[0])):
         for kind, e in kinds.items():
-            curve = ", ".join(f"{ep}: {sr:.2f}" for ep, sr, _ in e["curve"])
-            lines.append(f"| {task} | {kind} | {fmt(e['success'])} | {fmt(e['best_success'])} | {e['episodes']} | "
-                         f"{e['cpu_hours']:.2f} | {curve} |")
+            seeds = e.get("per_seed", {})
+            per = " (" + ", ".join(fmt(v) for v in seeds.values()) + ")" if len(seeds) > 1 else ""
+            curve0 = next(iter(e.get("curves", {}).values()), [])
+            curve = ", ".join(f"{ep}: {sr:.2f}" for ep, sr, _ in curve0)
+            paper = fmt(PAPER_SINGLE_TASK[task]) if kind == "video" and task in PAPER_SINGLE_TASK else ""
+            if kind == "video" and task in PAPER_SINGLE_TASK:
+                video.append(e["success"])
+            lines.append(f"| {task} | {kind} | {fmt(e['success'])}{per} | {fmt(e['best_success'])} | {paper} | "
+                         f"{e['episodes']} | {e['cpu_hours']:.2f} | {curve} |")
+    if video:
+        lines += ["", f"Video reward, mean final success over the {len(video)} Table I tasks measured: "
+                      f"{fmt(sum(video) / len(video))} (paper's experts on all 8: 0.745)."]
     return lines + [""]
 
 

@@ -40,3 +40,18 @@ def test_missing_checkpoint_and_classifier_errors(tmp_path, capsys):
     assert "no checkpoint" in capsys.readouterr().err
     assert main(["train", "single", "--task", "93", "--reward", "video", "--out", str(tmp_path / "r")]) == 2
     assert "needs --classifier" in capsys.readouterr().err
+
+
+def test_set_overrides_reach_the_learner_and_bad_ones_are_named(tmp_path, capsys):
+    run = tmp_path / "run"
+    base = ["train", "single", "--task", "45", "--reward", "success", "--warmup", "4", "--eval-every", "4",
+            "--eval-episodes", "2", "--workers", "1", "--episodes", "4", "--json", "--out"]
+    assert main(base + [str(run), "--set", "critic_heads=3", "force_knots=0"]) == 0
+    learner, _ = load_policy(run, "last")
+    assert learner.config.critic_heads == 3 and learner.config.force_knots == 0 and len(learner.critic.heads) == 3
+    assert main(["eval", "--policy", str(run), "--episodes", "2", "--workers", "1", "--device", "cpu", "--json"]) == 0
+    capsys.readouterr()
+    assert main(base + [str(tmp_path / "bad"), "--set", "critic_head=3"]) == 2
+    assert "unknown DDPGConfig field" in capsys.readouterr().err
+    assert main(base + [str(tmp_path / "bad2"), "--set", "critic_heads"]) == 2
+    assert "KEY=VALUE" in capsys.readouterr().err

@@ -23,10 +23,26 @@ def register(sub) -> None:
     s.add_argument("--workers", type=int, default=2)
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--device", default="cpu")
+    s.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="any other DDPGConfig field, e.g. critic_heads=1 actor_imitation=0 force_knots=0 (ablations)")
     s.add_argument("--out", required=True, help="run directory (checkpoints, logs); an existing run resumes")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_single)
     p.set_defaults(func=lambda a: (p.print_help(), 0)[1])
+
+
+def parse_overrides(pairs: list[str]) -> dict:
+    """``KEY=VALUE`` strings -> dict, each value read as JSON where it parses (1, 0.5, true, null)."""
+    out = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set expects KEY=VALUE, got {pair!r}")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
 
 
 def cmd_single(args) -> int:
@@ -39,8 +55,9 @@ def cmd_single(args) -> int:
         task=task, reward=args.reward, classifier=args.classifier, reward_transform=args.reward_transform,
         episodes=args.episodes, seed=args.seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
         checkpoint_every=args.eval_every, workers=args.workers, use_cem=not args.no_cem, goal_only=args.goal_only,
-        ddpg=DDPGConfig(warmup_episodes=args.warmup, noise_decay_episodes=args.noise_decay,
-                        vision=args.vision, seed=args.seed, device=args.device),
+        ddpg=DDPGConfig.from_dict({"warmup_episodes": args.warmup, "noise_decay_episodes": args.noise_decay,
+                                   "vision": args.vision, "seed": args.seed, "device": args.device,
+                                   **parse_overrides(args.set)}),
     )
     summary = train_single(cfg, args.out, progress=not args.json)
     if args.json:

@@ -33,8 +33,10 @@ def main() -> None:
     for row in table.values():
         row["yield"] = row["kept"] / row["attempts"]
     low = sorted((int(t) for t, r in table.items() if r["yield"] < 0.5))
+    below = sorted((int(t) for t, r in table.items() if r["yield"] < 0.7))
     out = {"command": f"python benchmarks/demo_yield.py --attempts {args.attempts} --workers {args.workers}",
-           "seconds": elapsed, "attempts_per_s": len(jobs) / elapsed, "tasks": table, "yield_below_0.5": low}
+           "seconds": elapsed, "attempts_per_s": len(jobs) / elapsed, "workers": args.workers,
+           "attempts": args.attempts, "tasks": table, "yield_below_0.5": low, "yield_below_0.7": below}
     Path(args.out).write_text(json.dumps(out, indent=1))
     print(f"{len(jobs)} attempts in {elapsed:.0f} s; yield < 0.5 on {low}")
 

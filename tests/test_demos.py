@@ -1,11 +1,15 @@
-"""Hand demonstrations: Sth-Sth layout, kept only on success, deterministic, resumable."""
+"""Hand demonstrations: Sth-Sth layout, kept only on success, deterministic, resumable; the hand's own ways
+(HandDemo) for the tasks its stiff drive and fixed fingers could not do with the robot's script."""
 import json
 
 import numpy as np
+import pytest
 
-from concept2robot.demos.generate import ID_STRIDE, DemoConfig, attempt, generate
+from concept2robot.demos.generate import ID_STRIDE, DemoConfig, _randomise_objects, _time_warp, attempt, generate, perform
 from concept2robot.demos.sthsth import SthSthDataset
 from concept2robot.demos.video_io import read_video
+from concept2robot.tasks.registry import get_task
+from concept2robot.tasks.spec import KeyPose
 
 
 def test_generate_resume_and_layout(tmp_path):
@@ -35,3 +39,44 @@ def test_attempt_is_deterministic_and_robot_free():
         np.testing.assert_array_equal(a["frames"], b["frames"])
     c = attempt(94, 4, 0)
     assert c["placeholders"] != a["placeholders"] or not np.array_equal(c["frames"], a["frames"])
+
+
+# --- the hand's demonstrations of the harder tasks (HandDemo) -------------------------------------------
+FIXED = (14, 53, 54, 55, 58, 60, 148, 156, 158, 164, 172, 173, 153, 154)
+
+
+@pytest.mark.parametrize("task_id", FIXED)
+def test_hand_demonstrates_hard_tasks(task_id):
+    """Tasks whose demonstrations used to fail (yield < 0.5): at least 2 of 3 attempts now pass the predicate."""
+    kept = 0
+    for index in range(3):
+        record, scene, spec, _ = perform(task_id, index, 0, render_every=0)
+        kept += (not record.failed) and bool(spec.success(record, scene))
+    assert kept >= 2
+
+
+def test_hand_takes_the_nearest_object():
+    """148: the block inside the bin is grasped, not the bin (both centres are within the fingers' reach)."""
+    record, _, _, _ = perform(148, 0, 0, render_every=0)
+    assert record.held[-1, record.index("block")] and not record.held[:, record.index("bin")].any()
+
+
+def test_hand_pinch_turns_the_book():
+    """14: the open hand comes down on the knob, pinches it and carries the leaf over (hinge > 2.5 rad)."""
+    record, scene, spec, _ = perform(14, 0, 0, render_every=0)
+    hinge = record.extras["joints:book"][:, 0]
+    assert hinge[0] < 0.1 and hinge[-1] > 2.5 and spec.success(record, scene)
+
+
+def test_keep_shape_and_shift_timing():
+    """Kept objects change colour only; "shift" timing delays the keys by whole control steps."""
+    base = get_task(53)
+    spec, words = _randomise_objects(base, np.random.default_rng(5))
+    for a, b in zip(base.objects, spec.objects):
+        assert (a.shape, a.size) == (b.shape, b.size) and words[a.name] == f"{words[a.name].split()[0]} cube"
+    keys = [KeyPose(0.1, (0, 0, 0), 0.0), KeyPose(0.3, (0, 0, 0), 0.0)]
+    for factor in (0.8, 1.0, 1.15):
+        shifted = _time_warp(keys, factor, "shift")
+        delay = shifted[0].t - 0.1
+        assert abs(shifted[1].t - shifted[0].t - 0.2) < 1e-12 and abs(delay * 49 - round(delay * 49)) < 1e-9
+    assert _time_warp(keys, 1.15, "shift")[0].t == pytest.approx(0.1 + 5 / 49)

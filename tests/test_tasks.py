@@ -62,3 +62,18 @@ def test_env_custom_reward_callable():
     _, reward, *_ = env.step(env.action_space.sample())
     assert reward == 0.25
     env.close()
+
+
+def test_check_merge_rows(tmp_path):
+    """`c2r tasks check --merge` replaces the re-measured rows of a suite table and keeps the others."""
+    import json
+
+    from concept2robot.commands.tasks import merge_rows
+
+    out = tmp_path / "check.json"
+    out.write_text(json.dumps({"command": "full", "tasks": [{"task": 5, "oracle_success": 1.0},
+                                                            {"task": 93, "oracle_success": 0.5}]}))
+    table = merge_rows(str(out), [{"task": 93, "oracle_success": 1.0}, {"task": 153, "oracle_success": 1.0}], "sub")
+    assert table["command"] == "full" and [r["task"] for r in table["tasks"]] == [5, 93, 153]
+    assert table["tasks"][1] == {"task": 93, "oracle_success": 1.0, "command": "sub"} and "command" not in table["tasks"][0]
+    assert merge_rows(str(tmp_path / "missing.json"), [{"task": 1}], "sub")["tasks"] == [{"task": 1}]

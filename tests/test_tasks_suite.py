@@ -288,3 +288,97 @@ def test_roll_contact_duration(world):
     k = int(np.flatnonzero(longer.contact[:, longer.index("ball")])[0])
     longer.contact[k:k + 6, longer.index("ball")] = True  # 6 steps: no longer a brief push
     _check(22, longer, scene, False)
+
+
+# --- 153 / 154: the ball tossed up out of the held cup ---------------------------------------------
+def _toss(world, task_id: int):
+    rec, scene = oracle_episode(world, task_id, 0)
+    k0, k1 = handling.flight(rec)
+    return rec, scene, k0, k1
+
+
+def _above_rim(rec, scene, k0: int, k1: int) -> float:
+    return max(handling.ball_in_cup_frame(rec, scene, k)[2] for k in range(k0, k1 + 1)) - scene.half("ball")[2] \
+        - handling.rim_height(scene)
+
+
+def test_toss_flight_is_free_fall(world):
+    """153: while it touches nothing the ball falls freely (second differences of its height = -g dt^2)."""
+    rec, scene, k0, k1 = _toss(world, 153)
+    z = rec.positions("ball")[k0:k1 + 1, 2]
+    np.testing.assert_allclose(np.diff(z, 2), -9.81 / 24 ** 2, atol=0.001)
+    assert handling.ball_in_toss_cup(rec, scene, 0) and handling.ball_in_toss_cup(rec, scene, -1)
+
+
+def test_toss_flight_steps_threshold(world):
+    """153: the ball must touch nothing for FLIGHT_STEPS steps in a row."""
+    rec, scene, k0, k1 = _toss(world, 153)
+    assert k1 - k0 + 1 > handling.FLIGHT_STEPS
+    for length, ok in ((handling.FLIGHT_STEPS, True), (handling.FLIGHT_STEPS - 1, False)):
+        r = copy.deepcopy(rec)
+        r.extras["free:ball"][k0 + length:k1 + 1] = 0.0  # the flight cut short: it touches something after
+        _check(153, r, scene, ok)
+
+
+def test_toss_rise_above_rim_threshold(world):
+    """153: the flying ball's bottom must rise more than TOSS_RISE above the cup's rim."""
+    rec, scene, k0, k1 = _toss(world, 153)
+    above = _above_rim(rec, scene, k0, k1)
+    rows = list(range(k0, k1 + 1))
+    for target, ok in ((handling.TOSS_RISE + 0.002, True), (handling.TOSS_RISE - 0.002, False)):
+        _check(153, _shift(rec, "ball", rows, [0, 0, target - above]), scene, ok)
+
+
+def test_toss_rise_above_launch_threshold(world):
+    """153 / 154: the ball's centre must rise more than TOSS_UP above where it last touched the cup."""
+    for task_id in (153, 154):
+        rec, scene, k0, k1 = _toss(world, task_id)
+        z = rec.positions("ball")
+        rise = z[k0:k1 + 1, 2].max() - z[k0 - 1, 2]
+        for target, ok in ((handling.TOSS_UP + 0.002, True), (handling.TOSS_UP - 0.002, False)):
+            _check(task_id, _shift(rec, "ball", [k0 - 1], [0, 0, rise - target]), scene, ok)
+
+
+def test_toss_must_leave_from_the_cup(world):
+    """153: a flight that does not start from the cup (no cup contact the step before) is no toss."""
+    rec, scene, k0, _ = _toss(world, 153)
+    r = copy.deepcopy(rec)
+    r.extras["cup:ball"][k0 - 1] = 0.0
+    _check(153, r, scene, False)
+
+
+def test_catch_endings(world):
+    """153: caught = it ends in the cup (below the rim) and never touches the table."""
+    rec, scene, _, k1 = _toss(world, 153)
+    _check(153, rec, scene, True)
+    hit = copy.deepcopy(rec)
+    hit.extras["table:ball"][-1] = 1.0
+    _check(153, hit, scene, False)
+    rim = handling.rim_height(scene)
+    rel = handling.ball_in_cup_frame(rec, scene, len(rec.positions("ball")) - 1)[2]
+    _check(153, _shift(rec, "ball", [-1], [0, 0, rim - 0.002 - rel]), scene, True)  # just below the rim
+    _check(153, _shift(rec, "ball", [-1], [0, 0, rim + 0.002 - rel]), scene, False)  # above it: not in the cup
+
+
+def test_let_fall_endings(world):
+    """154: let fall = from the flight on it never touches the cup, and it ends on the table (bottom < 5 mm)."""
+    rec, scene, _, k1 = _toss(world, 154)
+    _check(154, rec, scene, True)
+    touched = copy.deepcopy(rec)
+    touched.extras["cup:ball"][k1 + 1] = 1.0
+    _check(154, touched, scene, False)
+    bottom = rec.positions("ball")[-1, 2] - scene.half("ball")[2]
+    for target, ok in ((handling.ON_TABLE - 0.001, True), (handling.ON_TABLE + 0.001, False)):
+        _check(154, _shift(rec, "ball", [-1], [0, 0, target - bottom]), scene, ok)
+
+
+def test_toss_reset_and_episode_deterministic(world):
+    """153: the same seed gives the same scene and the same episode, whatever ran before."""
+    inst = instance(world, 153)
+    a = inst.reset(7)
+    rec_a = inst.run(inst.oracle(a))
+    inst.reset(8)
+    b = inst.reset(7)
+    for name in ("cup", "ball"):
+        np.testing.assert_array_equal(a.poses[name], b.poses[name])
+    assert inst.run(inst.oracle(b)) == rec_a

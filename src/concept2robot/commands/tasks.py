@@ -20,6 +20,9 @@ def register(sub) -> None:
     ck.add_argument("--workers", type=int, default=2)
     ck.add_argument("--json", action="store_true")
     ck.add_argument("--out", default=None, help="also write the JSON table to this file")
+    ck.add_argument("--merge", action="store_true",
+                    help="merge the measured rows into an existing --out table (rows of the same tasks are replaced; "
+                         "each merged row records its command) instead of overwriting it")
     ck.set_defaults(func=cmd_check)
     ga = tsub.add_parser("gallery", help="contact sheet of initial scenes, one tile per task")
     ga.add_argument("--out", required=True)
@@ -129,10 +132,15 @@ def cmd_check(args) -> int:
     for r in rows[1:]:
         r.pop("_meta", None)
     if args.out:
+        command = "c2r tasks check " + " ".join(
+            f"--{k} {v}" for k, v in (("episodes", args.episodes), ("seed", args.seed), ("workers", args.workers)))
+        if args.task:
+            command = command.replace("check ", f"check --task {' '.join(str(r['task']) for r in rows)} ", 1)
+        table = {"command": command, **meta, "tasks": rows}
+        if args.merge:
+            table = merge_rows(args.out, rows, command)
         with open(args.out, "w") as fh:
-            json.dump({"command": "c2r tasks check " + " ".join(
-                f"--{k} {v}" for k, v in (("episodes", args.episodes), ("seed", args.seed), ("workers", args.workers))),
-                **meta, "tasks": rows}, fh, indent=1)
+            json.dump(table, fh, indent=1)
     if args.json:
         print(json.dumps(rows, indent=1))
     else:
@@ -143,6 +151,23 @@ def cmd_check(args) -> int:
         print(f"{len(rows)} tasks x {args.episodes} episodes in {meta.get('seconds', 0):.0f} s")
     bad = [r["task"] for r in rows if r["oracle_success"] < 0.9]
     return 0 if not bad else 1
+
+
+def merge_rows(path: str, rows: list[dict], command: str) -> dict:
+    """The table in ``path`` with ``rows`` merged in (same task: replaced), sorted by task id.
+
+    Why: re-measuring a few tasks should not re-run (or drop) the whole suite; each merged row
+    keeps the command that measured it, so the table stays reproducible.
+    """
+    try:
+        with open(path) as fh:
+            table = json.load(fh)
+    except FileNotFoundError:
+        return {"command": command, "tasks": rows}
+    new = {r["task"]: {**r, "command": command} for r in rows}
+    kept = [r for r in table.get("tasks", []) if r["task"] not in new]
+    table["tasks"] = sorted(kept + list(new.values()), key=lambda r: r["task"])
+    return table
 
 
 def cmd_gallery(args) -> int:

@@ -118,7 +118,12 @@ def _shape_word(obj) -> str:
     return {"cylinder": "cylinder", "sphere": "ball"}.get(obj.shape, obj.name.replace("_", " "))
 
 
-def _time_warp(keys, factor: float):
+def _time_warp(keys, factor: float, mode: str = "stretch"):
+    """Randomise the motion's timing: "stretch" scales its speed by 1 / factor; "shift" keeps the speed
+    and starts it 0-5 control steps later (for motions that work at one speed, keyed per step)."""
+    if mode == "shift":
+        delay = round((factor - 0.8) / 0.35 * 5) / 49
+        return [replace(k, t=min(0.9, k.t + delay)) for k in keys]
     return [replace(k, t=min(0.9, k.t * factor)) for k in keys]
 
 
@@ -169,7 +174,7 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
         hand.set_opening(spec.start.opening)
         scene = Scene(spec.id, index, poses, dict(world.object_specs), start, spec.start.opening, held, joints)
         model = TrajectoryModel()
-        keys = _time_warp(spec.demo_script(scene), float(rng.uniform(0.8, 1.15)))
+        keys = _time_warp(spec.demo_script(scene), float(rng.uniform(0.8, 1.15)), spec.demo.timing)
         path = script_path(keys, start, spec.start.opening, model.steps)
         executor = Executor(world, model, render_every=render_every, actor=hand)
         record = executor.run_path(path, None, spec.id, index, spec.object_names, spec.graspable,

@@ -122,6 +122,27 @@ def open_box(name: str, inner: tuple[float, float], height: float, wall: float =
     return compound(name, boxes, mass, (ox, oy, height), friction, fixed)
 
 
+def handled_cup(name: str, inner: tuple[float, float] = (0.06, 0.06), height: float = 0.03, wall: float = 0.004,
+                floor: float = 0.004, handle: tuple[float, float, float] = (0.1, 0.02, 0.012),
+                rgba=(0.85, 0.35, 0.3, 1.0), mass: float = 0.12, friction: float = 0.6) -> ObjectSpec:
+    """A shallow cup with a straight handle (length, width, thickness) sticking out of its -x wall, its top
+    flush with the rim: held by the handle's end, the space above the cup stays free (a ball tossed
+    out of it does not hit the hand). The cup's centre is ``handle[0] / 2`` along +x from the base frame
+    (the bounding box's centre)."""
+    ix, iy = inner
+    ox, oy = ix + 2 * wall, iy + 2 * wall
+    hl, hw, ht = handle
+    dx = hl / 2  # the cup's centre in the bounding box's frame
+    wz, wh = floor / 2, height - floor
+    boxes = [Box((ox, oy, floor), (dx, 0, -(height - floor) / 2), rgba=rgba),
+             Box((wall, oy, wh), (dx - (ix + wall) / 2, 0, wz), rgba=rgba),
+             Box((wall, oy, wh), (dx + (ix + wall) / 2, 0, wz), rgba=rgba),
+             Box((ix, wall, wh), (dx, -(iy + wall) / 2, wz), rgba=rgba),
+             Box((ix, wall, wh), (dx, (iy + wall) / 2, wz), rgba=rgba),
+             Box((hl, hw, ht), (dx - ox / 2 - hl / 2, 0, height / 2 - ht / 2), rgba=rgba)]
+    return compound(name, boxes, mass, (ox + hl, oy, height), friction)
+
+
 def socket(name: str = "socket", outer: Vec = (0.08, 0.08, 0.05), hole: float = 0.03, depth: float = 0.04,
            rgba=(0.85, 0.85, 0.8, 1.0), mass: float = 0.6, friction: float = 0.8) -> ObjectSpec:
     """A block with a square ``hole`` (side, depth) in the middle of its top face."""

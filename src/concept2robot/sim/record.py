@@ -37,9 +37,11 @@ class EpisodeRecord:
             return NotImplemented
         for key, value in vars(self).items():
             theirs = getattr(other, key)
-            if key == "extras":
+            if key == "extras":  # probes store arrays: compared element-wise, key by key
                 mine = {k: v for k, v in value.items() if k != "timing_ms"}
-                if mine != {k: v for k, v in theirs.items() if k != "timing_ms"}:
+                other_extras = {k: v for k, v in theirs.items() if k != "timing_ms"}
+                if mine.keys() != other_extras.keys() or not all(
+                        np.array_equal(np.asarray(v), np.asarray(other_extras[k])) for k, v in mine.items()):
                     return False
             elif isinstance(value, np.ndarray):
                 if not np.array_equal(value, theirs):

@@ -96,12 +96,16 @@ class HandDemo:
     The hand is dragged stiffly by a constraint where the arm is compliant, and its fingers do not
     articulate, so a few tasks give it its own key poses, keep some objects out of the scene
     randomisation's shape and size changes (a stack's block heights, a bar's length: the reset
-    layout assumes them), or let it pinch a knob on an articulated object.
+    layout assumes them), let it pinch a knob on an articulated object, or vary only when a motion
+    starts, not its speed (a toss works at one speed).
     """
 
     script: ScriptFn | None = None  # the hand's key poses (None: the robot's script)
     keep_shape: tuple[str, ...] = ()  # objects whose shape and size stay as specified (colours still vary)
     pinch: bool = False  # closing on a link of an articulated object holds it there in a pinch (a ball joint)
+    timing: str = "stretch"  # how demonstrations vary the motion's timing: "stretch" its speed, "shift" its start
+
+
 # Called with the World after every control step (and once before the first): returns named
 # numbers or arrays (joint angles of an asset, object-object contacts) that the runtime stacks
 # into ``EpisodeRecord.extras[name]`` with shape (T + 1, ...).

@@ -2,17 +2,19 @@
 157), plugging a peg into a socket (49), wiping crumbs off a plate (173), pouring balls out of a
 dish (62) or into a small cup until it overflows (60), scooping a marble up with a scoop whose lip
 slides under it where it rests against a rail (123), throwing a block (151) or throwing it against
-a wall (152), and sliding a brick in under a low bridge (118).
+a wall (152), tossing a ball up out of a cup held by its handle and catching it (153) or letting it
+fall (154), and sliding a brick in under a low bridge (118).
 """
 from __future__ import annotations
 
 import numpy as np
+import pybullet as pb
 
-from ...sim.assets import Box, compound, open_box, rail, socket
+from ...sim.assets import Box, compound, handled_cup, open_box, rail, socket
 from ...sim.assets import scoop as scoop_asset
 from ...sim.world import TABLE_TOP_Z, ObjectSpec
 from .. import predicates as P
-from ..spec import KeyPose, Placement, Scene, Start, TaskSpec
+from ..spec import HandDemo, KeyPose, Placement, Scene, Start, TaskSpec
 from .common import contact_probe, on_table, release_step, touch_steps, up_cos_all
 
 DT = 1.0 / 24.0  # seconds per control step
@@ -86,8 +88,10 @@ def board_task(task_id: int, template: str, kind: str, partner: int | None = Non
                     "the board, the board is tilted more than 8 deg and the block is past (within 2 cm of) the far end; "
                     "at the end it is more than 2 cm below the board",
     }[kind]
+    # the board stays a board in demonstrations (a random mesh or a disc of its width cannot carry the block)
     return TaskSpec(task_id, template, "board", (BOARD, LOAD), _board_layout(0.0 if kind == "lift" else 0.06),
-                    Start("board", (GRIP_X, 0.0, 0.0), 0.0, hold=True), script, success, text, partner=partner)
+                    Start("board", (GRIP_X, 0.0, 0.0), 0.0, hold=True), script, success, text, partner=partner,
+                    demo=HandDemo(keep_shape=("board",)))
 
 
 # --- plugging a peg into a socket (49) -------------------------------------------------------------
@@ -136,13 +140,21 @@ WIPE_LAYOUT = {"plate": Placement(x=(0.46, 0.52), y=(-0.08, 0.04)),
 
 
 def wipe(task_id: int, template: str) -> TaskSpec:
-    def script(s: Scene) -> list[KeyPose]:
+    def sweep(s: Scene, rot: np.ndarray | None) -> list[KeyPose]:
         p = s.pos("plate")
         z = TABLE_TOP_Z + 0.01 + 0.017  # fingertips 6 mm above the plate
         start = np.array([p[0], p[1] - s.half("plate")[1] + 0.02, z])
         end = np.array([p[0], p[1] + s.half("plate")[1] + 0.06, z])
-        return [KeyPose(0.2, start + [0, 0, 0.05], 0.0), KeyPose(0.3, start, 0.0), KeyPose(0.7, end, 0.0),
-                KeyPose(0.82, end + [0, 0, 0.06], 0.0)]
+        return [KeyPose(0.2, start + [0, 0, 0.05], 0.0, rot), KeyPose(0.3, start, 0.0, rot), KeyPose(0.7, end, 0.0, rot),
+                KeyPose(0.82, end + [0, 0, 0.06], 0.0, rot)]
+
+    def script(s: Scene) -> list[KeyPose]:
+        return sweep(s, None)
+
+    def demo_script(s: Scene) -> list[KeyPose]:
+        # the hand sweeps with the side of its fingers (turned 90 deg about the vertical), 6 cm wide: led
+        # with the fingers' 2.8 cm edge, a crumb slid past it and stayed on the plate (measured)
+        return sweep(s, np.array([0.0, 0.0, np.pi / 2]))
 
     def success(r, s: Scene) -> bool:
         b = r.positions("plate")[-1]
@@ -159,7 +171,8 @@ def wipe(task_id: int, template: str) -> TaskSpec:
     return TaskSpec(task_id, template, "wipe", (PLATE,) + CRUMBS, WIPE_LAYOUT, Start("plate", (0, -0.06, 0.12), 0.0),
                     script, success,
                     "the hand sweeps both crumbs, which start on the plate, off it (the hand touches at least one; they "
-                    "are never grasped): each ends beside the plate, no higher than its top; the plate stays put (< 3 cm)")
+                    "are never grasped): each ends beside the plate, no higher than its top; the plate stays put (< 3 cm)",
+                    demo=HandDemo(script=demo_script, keep_shape=("plate",)))  # the path is laid out for this plate
 
 
 # --- pouring balls out of a dish, scooping a ball up (62, 123) ------------------------------------
@@ -172,7 +185,7 @@ def _pebble(i: int) -> ObjectSpec:
                       rolling_friction=0.0005)
 
 
-PEBBLES = tuple(_pebble(i) for i in range(3))
+PEBBLES = tuple(_pebble(i) for i in range(3))  # 2.2 cm balls in a row in a 6 cm dish: larger ones jam (60's demos keep them)
 POUR_LAYOUT = {"dish": Placement(x=(0.44, 0.5), y=(-0.08, 0.06), lift=0.06),
                **{f"pebble{i}": Placement(x=(-0.014, -0.014), y=(-0.018 + 0.018 * i, -0.018 + 0.018 * i),
                                           relative_to="dish", lift=0.065) for i in range(3)}}
@@ -184,12 +197,17 @@ def in_dish(r, s: Scene, ball: str, k: int = -1) -> bool:
     return bool(np.all(np.abs(a[:2] - b[:2]) < s.half("dish")[:2] + 0.003) and abs(a[2] - b[2]) < s.half("dish")[2] + 0.01)
 
 
+def pour_keys(s: Scene, angle: float) -> list[KeyPose]:
+    """Tilt the held dish by ``angle`` (rad) about y, its open side (+x, towards the camera) dipping, and back."""
+    h = s.hand_start
+    tilt = np.array([0.0, angle, 0.0])
+    return [KeyPose(0.3, h + [0, 0, 0.04], 0.0, tilt), KeyPose(0.5, h + [0, 0, 0.04], 0.0, tilt),
+            KeyPose(0.85, h + [0, 0, 0.04], 0.0, tilt * 0.1)]
+
+
 def pour_out(task_id: int, template: str) -> TaskSpec:
     def script(s: Scene) -> list[KeyPose]:
-        h = s.hand_start
-        tilt = np.array([0.0, 0.8, 0.0])  # the open side (+x, towards the camera) dips
-        return [KeyPose(0.3, h + [0, 0, 0.04], 0.0, tilt), KeyPose(0.5, h + [0, 0, 0.04], 0.0, tilt),
-                KeyPose(0.85, h + [0, 0, 0.04], 0.0, tilt * 0.1)]
+        return pour_keys(s, 0.8)
 
     def success(r, s: Scene) -> bool:
         d_end = r.positions("dish")[-1]
@@ -208,7 +226,8 @@ def pour_out(task_id: int, template: str) -> TaskSpec:
     return TaskSpec(task_id, template, "pour", (DISH,) + PEBBLES, POUR_LAYOUT, Start("dish", DISH_GRIP, 0.0, hold=True),
                     script, success,
                     "the held dish is tilted by more than 12 deg and at least 2 of the 3 balls in it leave it over its "
-                    "spout (+x), landing lower than it and within 40 cm of it (they roll); the dish stays within 8 cm of where it was and is never let go")
+                    "spout (+x), landing lower than it and within 40 cm of it (they roll); the dish stays within 8 cm of where it was and is never let go",
+                    demo=HandDemo(keep_shape=tuple(p.name for p in PEBBLES)))
 
 
 CUPLET = open_box("cup", (0.03, 0.03), 0.03, wall=0.004, floor=0.004, rgba=(0.92, 0.92, 0.9, 1.0), mass=0.3)
@@ -226,7 +245,12 @@ def in_cup(r, s: Scene, ball: str, k: int = -1) -> bool:
 
 def pour_over(task_id: int, template: str) -> TaskSpec:
     def script(s: Scene) -> list[KeyPose]:
-        return pour_out(0, "").script(s)
+        return pour_keys(s, 0.8)
+
+    def demo_script(s: Scene) -> list[KeyPose]:
+        # the hand turns the dish as far as asked (46 deg) where the compliant arm reaches about 37: tilted
+        # that far the balls shot past the cup (measured), so the hand is asked for 37 deg
+        return pour_keys(s, 0.65)
 
     def success(r, s: Scene) -> bool:
         inside = [in_cup(r, s, f"pebble{i}") for i in range(3)]
@@ -245,7 +269,8 @@ def pour_over(task_id: int, template: str) -> TaskSpec:
                     Start("dish", DISH_GRIP, 0.0, hold=True), script, success,
                     "balls are poured from the held dish into the small cup (room for one ball) until it overflows: at "
                     "the end a ball is in the cup (below its rim) and another ball that came within 4 cm of the cup's "
-                    "axis ends on the table outside it; the dish is never let go and the cup stays put (< 2 cm)")
+                    "axis ends on the table outside it; the dish is never let go and the cup stays put (< 2 cm)",
+                    demo=HandDemo(script=demo_script, keep_shape=tuple(p.name for p in PEBBLES)))
 
 
 SCOOP = scoop_asset("scoop", inner=(0.07, 0.06), height=0.03, lip=0.025)
@@ -337,6 +362,133 @@ def throw(task_id: int, template: str, at_wall: bool) -> TaskSpec:
                     text, probe=probe)
 
 
+# --- tossing a ball up out of a held cup: catching it (153) or letting it fall (154) ---------------------
+# The gripper cannot let go and close again fast enough to throw and catch (``README``, measured: 8+ control
+# steps), so the robot holds a cup by its handle and tosses a ball up out of it: a rise at the arm's speed
+# limit, a sharp reversal (the ball flies on up, touching nothing), and the cup comes back under the ball
+# (153) or moves aside so it falls onto the table (154). The handle keeps the hand out of the ball's path.
+CUP_HANDLE = 0.1  # m: the handle's length; the cup's centre is half of it along +x from the object's base frame
+CUP_FLOOR = 0.004
+TOSS_CUP = handled_cup("cup", inner=(0.06, 0.06), height=0.03, wall=0.004, floor=CUP_FLOOR,
+                       handle=(CUP_HANDLE, 0.02, 0.012), rgba=(0.85, 0.35, 0.3, 1.0), mass=0.12, friction=0.6)
+TOSS_BALL = ObjectSpec("ball", "sphere", (0.012,), (0.95, 0.85, 0.2, 1.0), mass=0.02, friction=0.5,
+                       rolling_friction=0.002, spinning_friction=0.001)
+TOSS_LIFT = 0.15  # m: the held cup starts this high above the table
+TOSS_LAYOUT = {"cup": Placement(x=(0.5, 0.54), y=(-0.08, 0.06), lift=TOSS_LIFT),
+               "ball": Placement(x=(CUP_HANDLE / 2, CUP_HANDLE / 2), y=(0.0, 0.0), relative_to="cup",
+                                 lift=TOSS_LIFT + CUP_FLOOR)}
+TOSS_GRIP = (-TOSS_CUP.extents[0] / 2 + 0.02, 0.0, TOSS_CUP.extents[2] / 2 - 0.006)  # the handle, 2 cm from its end
+FLIGHT_STEPS = 4  # control steps in a row (10 physics steps each) at which the flying ball touches nothing
+TOSS_RISE = 0.02  # m: the flying ball's bottom rises this far above the cup's rim (both at the same step)
+TOSS_UP = 0.03  # m: ... and its centre this far above where it was when it last touched the cup
+ON_TABLE = 0.005  # m: a ball whose bottom is this close to the table top lies on it
+# the cup's vertical speed (m/s) at control steps (knots, linear between them): a short dip, a rise to the
+# arm's 1 m/s limit, a reversal within one step (the ball flies on, about 5 cm up), down at 1 m/s and a
+# slowing catch about 10 cm below the top, the cup meeting the falling ball while still going down
+TOSS_KNOTS = ((0, 0.0), (3, 0.0), (5, -0.4), (7, 0.0), (10.5, 1.0), (12, 1.0), (13, -1.0), (15, -1.0), (18, 0.0))
+ASIDE = 0.09  # m: to let the ball fall, the cup moves this far sideways (+y) while the ball flies
+
+
+def ball_in_cup_frame(r, s: Scene, k: int) -> np.ndarray:
+    """The ball's centre at step k in the cup's frame, from the centre of the cup's inner floor."""
+    x, y, z, w = r.object_poses[k, r.index("cup"), 3:]
+    m = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    rel = m.T @ (r.positions("ball")[k] - r.positions("cup")[k])
+    return rel - np.array([CUP_HANDLE / 2, 0.0, CUP_FLOOR - s.half("cup")[2]])
+
+
+def rim_height(s: Scene) -> float:
+    """The cup's rim above its inner floor."""
+    return float(2 * s.half("cup")[2] - CUP_FLOOR)
+
+
+def ball_in_toss_cup(r, s: Scene, k: int) -> bool:
+    """The ball lies in the cup at step k: its centre within the inner walls, below the rim."""
+    rel = ball_in_cup_frame(r, s, k)
+    inner = s.half("cup")[1] - 0.004
+    return bool(abs(rel[0]) < inner and abs(rel[1]) < inner and rel[2] < rim_height(s))
+
+
+def flight(r) -> tuple[int, int] | None:
+    """(first, last) step of the longest run of steps (after the first) at which the ball touches nothing."""
+    free = np.asarray(r.extras["free:ball"]) > 0.5
+    best, start = None, None
+    for k in range(1, len(free) + 1):
+        f = k < len(free) and free[k]
+        if f and start is None:
+            start = k
+        elif not f and start is not None:
+            if best is None or k - start > best[1] - best[0] + 1:
+                best = (start, k - 1)
+            start = None
+    return best
+
+
+def tossed(r, s: Scene) -> bool:
+    """The ball flew up out of the cup: it left the cup (touching it at the step before) and then touched
+    nothing for FLIGHT_STEPS+ steps, during which its bottom rose more than TOSS_RISE above the rim and its
+    centre more than TOSS_UP above where it left."""
+    run = flight(r)
+    if run is None or run[1] - run[0] + 1 < FLIGHT_STEPS or np.asarray(r.extras["cup:ball"])[run[0] - 1] < 0.5:
+        return False
+    k0, k1 = run
+    radius = s.half("ball")[2]
+    above_rim = max(ball_in_cup_frame(r, s, k)[2] for k in range(k0, k1 + 1)) - radius - rim_height(s)
+    rise = r.positions("ball")[k0:k1 + 1, 2].max() - r.positions("ball")[k0 - 1, 2]
+    return bool(above_rim > TOSS_RISE and rise > TOSS_UP)
+
+
+def ball_probe(world) -> dict:
+    """Per step: the ball touches nothing at all (free), touches the cup, touches the table or the floor."""
+    ball = world.objects["ball"]
+    hits = pb.getContactPoints(bodyA=ball, physicsClientId=world.client)
+    return {"free:ball": 0.0 if hits else 1.0,
+            "cup:ball": 1.0 if any(h[2] == world.objects["cup"] for h in hits) else 0.0,
+            "table:ball": 1.0 if any(h[2] in (world.table, world.floor) for h in hits) else 0.0}
+
+
+def toss_keys(s: Scene, aside: float = 0.0, knots=TOSS_KNOTS, aside_steps: tuple[float, float] = (12, 17)) -> list[KeyPose]:
+    """One key pose per control step: the cup's vertical speed follows ``knots``; ``aside`` > 0 moves it
+    that far along +y between ``aside_steps`` (while the ball flies), out from under it."""
+    steps = 49
+    t = np.arange(steps + 1)
+    v = np.interp(t, [k for k, _ in knots], [u for _, u in knots])
+    z = np.cumsum((v[:-1] + v[1:]) / 2 * DT)
+    a = np.clip((t[1:] - aside_steps[0]) / (aside_steps[1] - aside_steps[0]), 0.0, 1.0)
+    y = aside * (10 * a**3 - 15 * a**4 + 6 * a**5)
+    return [KeyPose((i + 1) / steps, s.hand_start + [0.0, y[i], z[i]], 0.0) for i in range(steps)]
+
+
+def toss(task_id: int, template: str, catch: bool, partner: int) -> TaskSpec:
+    def script(s: Scene) -> list[KeyPose]:
+        return toss_keys(s, 0.0 if catch else ASIDE)
+
+    def success(r, s: Scene) -> bool:
+        if not (ball_in_toss_cup(r, s, 0) and P.held_throughout(r, "cup") and not P.touched(r, "ball")
+                and tossed(r, s)):
+            return False
+        if catch:
+            return bool(ball_in_toss_cup(r, s, -1) and not (np.asarray(r.extras["table:ball"]) > 0.5).any())
+        k0 = flight(r)[0]
+        on_table = r.positions("ball")[-1, 2] - s.half("ball")[2] < TABLE_TOP_Z + ON_TABLE
+        return bool(on_table and not (np.asarray(r.extras["cup:ball"])[k0:] > 0.5).any())
+
+    flew = (f"the ball in the held cup is tossed up out of it: it then touches nothing for {FLIGHT_STEPS}+ steps in a "
+            f"row ({FLIGHT_STEPS * 10} physics steps), its bottom rising more than {TOSS_RISE * 100:.0f} cm above the "
+            f"cup's rim and its centre more than {TOSS_UP * 100:.0f} cm above where it left the cup")
+    if catch:
+        text = (f"{flew}; it is caught: it ends in the cup (within its walls, below the rim) and never touches the "
+                "table; the hand never touches it and the cup is held throughout")
+    else:
+        text = (f"{flew}; it is let fall: from then on it never touches the cup and it ends on the table (its bottom "
+                f"within {ON_TABLE * 1000:.0f} mm of it); the hand never touches it and the cup is held throughout")
+    # the toss works at one speed (the arm's limit): demonstrations vary when it starts, not how fast it is
+    return TaskSpec(task_id, template, "toss", (TOSS_CUP, TOSS_BALL), TOSS_LAYOUT, Start("cup", TOSS_GRIP, 0.0, hold=True),
+                    script, success, text, partner=partner, probe=ball_probe, demo=HandDemo(timing="shift"))
+
+
 # --- putting something underneath a low bridge (118) -------------------------------------------------
 def _bridge() -> ObjectSpec:
     """A low bridge: a 10 x 18 cm plate 5 cm above the table on two end walls (open towards +-x)."""
@@ -391,4 +543,6 @@ TASKS = [
     scoop(123, "Scooping something up with something"),
     throw(151, "Throwing something", False),
     throw(152, "Throwing something against something", True),
+    toss(153, "Throwing something in the air and catching it", True, partner=154),
+    toss(154, "Throwing something in the air and letting it fall", False, partner=153),
 ]

@@ -10,7 +10,7 @@ import numpy as np
 
 from ...sim.world import TABLE_TOP_Z, ObjectSpec
 from .. import predicates as P
-from ..spec import KeyPose, Placement, Scene, Start, TaskSpec
+from ..spec import HandDemo, KeyPose, Placement, Scene, Start, TaskSpec
 
 RIGHT = np.array([0.0, 1.0, 0.0])  # left-to-right in the camera's view
 AWAY = np.array([-1.0, 0.0, 0.0])  # away from the camera / "behind"
@@ -263,6 +263,14 @@ def poke(task_id: int, template: str, kind: str) -> TaskSpec:
                     KeyPose(0.6, ready, 0.0), KeyPose(0.74, above, 0.0)]
         raise ValueError(kind)
 
+    def demo_script(s: Scene) -> list[KeyPose]:
+        # poke-slightly: the stiff hand's quick poke flung the cube more than 7 cm or touched it only between
+        # two recorded steps (measured); the same 3 cm poke, done more slowly, moves it 2-4 cm
+        ready = _front(s, 0.05)
+        above = ready + [0, 0, 0.08]
+        return [KeyPose(0.22, above, 0.0), KeyPose(0.38, ready, 0.0), KeyPose(0.55, _front(s, -0.03), 0.0),
+                KeyPose(0.64, ready, 0.0), KeyPose(0.78, above, 0.0)]
+
     def success(r, s: Scene) -> bool:
         steps = P.contact_steps(r, "cube")
         moved = _moved(r)
@@ -287,7 +295,9 @@ def poke(task_id: int, template: str, kind: str) -> TaskSpec:
         "touch": "the hand rests on the cube for 8+ steps and the cube moves less than 8 mm",
         "pretend": "the hand comes from the side to within 4 cm of the cube's face and pulls back without touching it (moved < 5 mm)",
     }[kind]
-    return TaskSpec(task_id, template, "poke", (CUBE,), {"cube": TABLE_SPOT}, POKE_START, script, success, text)
+    demo = HandDemo(script=demo_script) if kind == "poke-slightly" else HandDemo()
+    return TaskSpec(task_id, template, "poke", (CUBE,), {"cube": TABLE_SPOT}, POKE_START, script, success, text,
+                    demo=demo)
 
 
 TASKS = [

@@ -21,6 +21,33 @@ from pathlib import Path
 import numpy as np
 
 
+def own_episode_fidelity(run_dir: Path) -> dict:
+    """How well the reward told success from failure on the learner's own training episodes.
+
+    The classifier's AUC in classifier.json is measured on oracle vs random / partner videos; a learner
+    also visits motions neither covers, so this ranks the rewards of the replayed episodes that met the
+    success predicate against those that did not (ROC AUC, Mann-Whitney; None without both kinds).
+    """
+    from concept2robot.learn.replay import ReplayBuffer
+
+    path = run_dir / "replay.npz"
+    if not path.exists():
+        return {}
+    data = ReplayBuffer.load(path).all()
+    r, ok = np.asarray(data.rewards, float), np.asarray(data.successes, bool)
+    n_pos, n_neg = int(ok.sum()), int((~ok).sum())
+    auc = None
+    if n_pos and n_neg:
+        ranks = np.argsort(np.argsort(r, kind="stable"), kind="stable") + 1.0
+        for v in np.unique(r):  # average ranks over ties
+            tie = r == v
+            ranks[tie] = ranks[tie].mean()
+        auc = round(float((ranks[ok].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg)), 3)
+    return {"train_successes": n_pos, "train_episodes": n_pos + n_neg, "reward_auc_own_episodes": auc,
+            "reward_mean_success": round(float(r[ok].mean()), 3) if n_pos else None,
+            "reward_mean_failure": round(float(r[~ok].mean()), 3) if n_neg else None}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--tasks", type=int, nargs="+", default=[45, 93])
@@ -59,6 +86,7 @@ def main() -> None:
                 prev = {}  # another budget or learner: start the entry afresh
             finals, bests = dict(prev.get("per_seed", {})), dict(prev.get("best_per_seed", {}))
             curves, seconds = dict(prev.get("curves", {})), prev.get("cpu_hours", 0.0) * 3600 / 2
+            fidelity = dict(prev.get("own_episodes", {}))
             for seed in args.seeds:
                 cfg = SingleTaskConfig(
                     task=task, reward=reward, classifier=args.classifier if reward != "success" else None,
@@ -69,8 +97,12 @@ def main() -> None:
                                        "batch_size": 32, "seed": seed, **overrides}),
                 )
                 t0 = time.perf_counter()
-                summary = train_single(cfg, Path(args.runs) / f"{task}_{kind}{suffix}_s{seed}", progress=True)
-                seconds += time.perf_counter() - t0
+                run_dir = Path(args.runs) / f"{task}_{kind}{suffix}_s{seed}"
+                finished = (run_dir / "summary.json").exists() and str(seed) in finals
+                summary = train_single(cfg, run_dir, progress=True)
+                if not finished:  # re-running a finished seed only refreshes its figures
+                    seconds += time.perf_counter() - t0
+                fidelity[str(seed)] = own_episode_fidelity(run_dir)
                 finals[str(seed)] = summary["final_success"]
                 bests[str(seed)] = summary["best_success"]
                 curves[str(seed)] = [(c["episode"], c["success_rate"], round(c["reward_mean"], 4)) for c in summary["curve"]]
@@ -79,7 +111,8 @@ def main() -> None:
                 "success": float(np.mean(list(finals.values()))), "best_success": float(np.mean(list(bests.values()))),
                 "per_seed": finals, "best_per_seed": bests, "episodes": args.episodes,
                 # wall time of the runs on the 2-core machine, times the 2 cores they keep busy
-                "cpu_hours": round(2 * seconds / 3600, 3), "curves": curves, "overrides": overrides,
+                "cpu_hours": round(2 * seconds / 3600, 3), "curves": curves, "own_episodes": fidelity,
+                "overrides": overrides,
                 "command": command,
             }
             result.setdefault(str(task), {})[key] = entry

@@ -103,10 +103,12 @@ def single_section(s: dict) -> list[str]:
              "(mean over seeds; per seed in brackets), by the task's success predicate. `video` learns from the "
              "classifier's score only, `success` from the predicate (H3), `goal_only` is the video reward without "
              "forces (H1), `no_cem` the video reward with CEM off. Paper: the single-task experts of Table I. "
-             "CPU hours = wall time x 2 cores. Commands:", ""]
+             "CPU hours = wall time x 2 cores. *Own-episode AUC*: how well the reward ranked the learner's own "
+             "training episodes that met the predicate above those that did not (seed 0; in brackets, how many of "
+             "its training episodes succeeded): 0.5 means the reward could not tell them apart. Commands:", ""]
     lines += [f"    {c}" for c in commands] + [""]
-    lines += ["| task | reward | final success | best during training | paper | episodes | CPU hours | curve, seed 0 (episode: success) |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines += ["| task | reward | final success | best during training | paper | episodes | CPU hours | own-episode AUC | curve, seed 0 (episode: success) |",
+              "|---|---|---|---|---|---|---|---|---|"]
     video = []
     for task, kinds in sorted(s.items(), key=lambda kv: int(kv[0])):
         for kind, e in kinds.items():
@@ -117,11 +119,26 @@ def single_section(s: dict) -> list[str]:
             paper = fmt(PAPER_SINGLE_TASK[task]) if kind == "video" and task in PAPER_SINGLE_TASK else ""
             if kind == "video" and task in PAPER_SINGLE_TASK:
                 video.append(e["success"])
+            own = next(iter(e.get("own_episodes", {}).values()), {})
+            auc = ""
+            if own and kind != "success":
+                auc = f"{fmt(own.get('reward_auc_own_episodes'))} ({own['train_successes']})"
+            elif own:
+                auc = f"- ({own['train_successes']})"
             lines.append(f"| {task} | {kind} | {fmt(e['success'])}{per} | {fmt(e['best_success'])} | {paper} | "
-                         f"{e['episodes']} | {e['cpu_hours']:.2f} | {curve} |")
+                         f"{e['episodes']} | {e['cpu_hours']:.2f} | {auc} | {curve} |")
     if video:
         lines += ["", f"Video reward, mean final success over the {len(video)} Table I tasks measured: "
                       f"{fmt(sum(video) / len(video))} (paper's experts on all 8: 0.745)."]
+    return lines + [""]
+
+
+def tuning_section(t: dict) -> list[str]:
+    lines = ["### Stage 1: the runs that chose the learner's defaults (`benchmarks/results/single_task_tuning.json`)", "",
+             t["note"], "", "| task | learner | final success | best | episodes |", "|---|---|---|---|---|"]
+    for task, runs in t["runs"].items():
+        for name, e in runs.items():
+            lines.append(f"| {task} | {name} | {fmt(e['success'])} | {fmt(e['best_success'])} | {e['episodes']} |")
     return lines + [""]
 
 
@@ -129,7 +146,7 @@ def main() -> None:
     parts = []
     for name, fn in (("env.json", env_section), ("tasks_check.json", tasks_section),
                      ("classifier.json", classifier_section), ("demo_yield.json", yield_section),
-                     ("single_task.json", single_section)):
+                     ("single_task.json", single_section), ("single_task_tuning.json", tuning_section)):
         data = load(name)
         if data:
             parts += fn(data)

@@ -19,15 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
+from concept2robot.rewards.reward import roc_auc
+
 TABLE1_AND_FIRST20 = [40, 42, 86, 87, 93, 94, 104, 105, 41, 43, 44, 45, 100, 55, 56, 69, 160, 47, 27, 16]
-
-
-def roc_auc(pos: np.ndarray, neg: np.ndarray) -> float | None:
-    """Probability that a random positive outscores a random negative (ties count half)."""
-    if len(pos) == 0 or len(neg) == 0:
-        return None
-    diff = pos[:, None] - neg[None, :]
-    return float((diff > 0).mean() + 0.5 * (diff == 0).mean())
 
 
 def robot_episodes(task: int, n: int, seed0: int, noise: float, kind: str):

@@ -35,14 +35,11 @@ def own_episode_fidelity(run_dir: Path) -> dict:
         return {}
     data = ReplayBuffer.load(path).all()
     r, ok = np.asarray(data.rewards, float), np.asarray(data.successes, bool)
+    from concept2robot.rewards.reward import roc_auc
+
     n_pos, n_neg = int(ok.sum()), int((~ok).sum())
-    auc = None
-    if n_pos and n_neg:
-        ranks = np.argsort(np.argsort(r, kind="stable"), kind="stable") + 1.0
-        for v in np.unique(r):  # average ranks over ties
-            tie = r == v
-            ranks[tie] = ranks[tie].mean()
-        auc = round(float((ranks[ok].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg)), 3)
+    auc = roc_auc(r[ok], r[~ok])
+    auc = None if auc is None else round(auc, 3)
     return {"train_successes": n_pos, "train_episodes": n_pos + n_neg, "reward_auc_own_episodes": auc,
             "reward_mean_success": round(float(r[ok].mean()), 3) if n_pos else None,
             "reward_mean_failure": round(float(r[~ok].mean()), 3) if n_neg else None}

@@ -69,13 +69,14 @@ class TrajectoryModel:
         cols[0][:DOF, :DOF] = np.diag(self.goal_bounds)
         if knots > 0:
             t = np.arange(T, dtype=np.float64)
-            centres = np.linspace(0.0, T - 1.0, knots) if knots > 1 else np.array([0.0])
-            width = (T - 1.0) / max(1, knots - 1)
-            hats = np.clip(1.0 - np.abs(t[:, None] - centres[None, :]) / width, 0.0, 1.0) if knots > 1 else np.ones((T, 1))
+            if knots == 1:
+                hats = np.ones((T, 1))
+            else:
+                centres = np.linspace(0.0, T - 1.0, knots)
+                hats = np.clip(1.0 - np.abs(t[:, None] - centres[None, :]) / ((T - 1.0) / (knots - 1)), 0.0, 1.0)
             forces = np.zeros((self.action_dim, DOF * knots))
             for d in range(DOF):
-                for k in range(knots):
-                    forces[DOF + d::DOF, d * knots + k] = hats[:, k] * env
+                forces[DOF + d::DOF, d * knots:(d + 1) * knots] = hats * env[:, None]
             cols.append(forces)
         return np.concatenate(cols, axis=1)
 

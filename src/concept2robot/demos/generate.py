@@ -118,11 +118,17 @@ def _shape_word(obj) -> str:
     return {"cylinder": "cylinder", "sphere": "ball"}.get(obj.shape, obj.name.replace("_", " "))
 
 
-def _time_warp(keys, factor: float, mode: str = "stretch"):
+TIME_WARP = (0.8, 1.15)  # range of the timing factor drawn per demonstration
+MAX_SHIFT_STEPS = 5  # "shift" timing: the latest start, in control steps
+
+
+def _time_warp(keys, factor: float, mode: str = "stretch", steps: int = 49):
     """Randomise the motion's timing: "stretch" scales its speed by 1 / factor; "shift" keeps the speed
-    and starts it 0-5 control steps later (for motions that work at one speed, keyed per step)."""
+    and starts it 0-5 control steps (of ``steps``) later, mapping the factor's range onto those delays
+    (for motions that work at one speed, keyed per step)."""
     if mode == "shift":
-        delay = round((factor - 0.8) / 0.35 * 5) / 49
+        lo, hi = TIME_WARP
+        delay = round((factor - lo) / (hi - lo) * MAX_SHIFT_STEPS) / steps
         return [replace(k, t=min(0.9, k.t + delay)) for k in keys]
     return [replace(k, t=min(0.9, k.t * factor)) for k in keys]
 
@@ -174,7 +180,7 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
         hand.set_opening(spec.start.opening)
         scene = Scene(spec.id, index, poses, dict(world.object_specs), start, spec.start.opening, held, joints)
         model = TrajectoryModel()
-        keys = _time_warp(spec.demo_script(scene), float(rng.uniform(0.8, 1.15)), spec.demo.timing)
+        keys = _time_warp(spec.demo_script(scene), float(rng.uniform(*TIME_WARP)), spec.demo.timing, model.steps)
         path = script_path(keys, start, spec.start.opening, model.steps)
         executor = Executor(world, model, render_every=render_every, actor=hand)
         record = executor.run_path(path, None, spec.id, index, spec.object_names, spec.graspable,

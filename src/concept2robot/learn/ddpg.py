@@ -170,6 +170,8 @@ class DDPGCEM:
             high[DOF:] = 0.0
         self.low, self.high = low.astype(np.float32), high.astype(np.float32)
         self.half_range = (self.high - self.low) / 2.0
+        # for the actor's action-distance terms (clamped: goal-only force bounds are 0)
+        self._half_range_t = torch.as_tensor(np.maximum(self.half_range, 1e-6), device=self.device)
         self.noise_scale = self.half_range.copy()  # per-dimension std of unit exploration noise
         self.noise_scale[DOF:] *= cfg.force_noise_scale
         # Smooth exploration: unit noise z in the basis' coefficients, action offset = basis z.
@@ -322,15 +324,14 @@ class DDPGCEM:
                 actor_loss = -q_pi.mean()
                 if c.actor_imitation:
                     weight = torch.relu(r - q_pi.detach())  # how much better the replayed action did
-                    scale = torch.as_tensor(np.maximum(self.half_range, 1e-6), device=a_pi.device)
-                    rel = ((a_pi - a) / scale).pow(2)
+                    rel = ((a_pi - a) / self._half_range_t).pow(2)
                     dist = rel[:, :DOF].mean(1) + (rel[:, DOF:].mean(1) if not c.goal_only else 0.0)
                     actor_loss = actor_loss + c.actor_imitation * (weight * dist).mean()
                 if c.actor_preact_penalty:
                     actor_loss = actor_loss + c.actor_preact_penalty * pre.pow(2).sum(1).mean()
                 if c.actor_force_penalty and not c.goal_only:
-                    scale = torch.as_tensor(self.half_range[DOF:], device=a_pi.device).clamp_min(1e-6)
-                    actor_loss = actor_loss + c.actor_force_penalty * (a_pi[:, DOF:] / scale).pow(2).mean()
+                    forces = a_pi[:, DOF:] / self._half_range_t[DOF:]
+                    actor_loss = actor_loss + c.actor_force_penalty * forces.pow(2).mean()
                 self.actor_opt.zero_grad(set_to_none=True)
                 actor_loss.backward()
             if c.grad_clip_norm:

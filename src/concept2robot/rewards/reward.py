@@ -180,3 +180,13 @@ def make_reward(
             raise ValueError("a success reward needs the task's predicate (predicate=...)")
         return SuccessReward(predicate, **kwargs)
     raise ValueError(f"unknown reward kind {kind!r}; choose one of {REWARD_KINDS}")
+
+
+def roc_auc(pos: np.ndarray, neg: np.ndarray) -> float | None:
+    """Reward fidelity: probability that a random positive outscores a random negative (ties count
+    half); None without both kinds."""
+    pos, neg = np.asarray(pos, np.float64), np.asarray(neg, np.float64)
+    if len(pos) == 0 or len(neg) == 0:
+        return None
+    diff = pos[:, None] - neg[None, :]
+    return float((diff > 0).mean() + 0.5 * (diff == 0).mean())

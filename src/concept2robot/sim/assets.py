@@ -109,17 +109,23 @@ def open_box(name: str, inner: tuple[float, float], height: float, wall: float =
 
     ``open_side`` ("+x", "-x", "+y" or "-y") leaves out that wall too (a scoop or a dust pan).
     """
+    boxes = open_box_parts(inner, height, wall, floor, rgba, upside_down, open_side)
+    return compound(name, boxes, mass, (inner[0] + 2 * wall, inner[1] + 2 * wall, height), friction, fixed)
+
+
+def open_box_parts(inner: tuple[float, float], height: float, wall: float, floor: float, rgba,
+                   upside_down: bool = False, open_side: str | None = None, dx: float = 0.0) -> list[Box]:
+    """The floor and walls of an open box, centred at (dx, 0, 0): shared by ``open_box`` and ``handled_cup``."""
     ix, iy = inner
     ox, oy = ix + 2 * wall, iy + 2 * wall
     fz = (height - floor) / 2 * (1 if upside_down else -1)
     wz = (floor / 2) * (-1 if upside_down else 1)
     wh = height - floor
-    walls = {"-x": Box((wall, oy, wh), (-(ix + wall) / 2, 0, wz), rgba=rgba),
-             "+x": Box((wall, oy, wh), ((ix + wall) / 2, 0, wz), rgba=rgba),
-             "-y": Box((ix, wall, wh), (0, -(iy + wall) / 2, wz), rgba=rgba),
-             "+y": Box((ix, wall, wh), (0, (iy + wall) / 2, wz), rgba=rgba)}
-    boxes = [Box((ox, oy, floor), (0, 0, fz), rgba=rgba)] + [w for k, w in walls.items() if k != open_side]
-    return compound(name, boxes, mass, (ox, oy, height), friction, fixed)
+    walls = {"-x": Box((wall, oy, wh), (dx - (ix + wall) / 2, 0, wz), rgba=rgba),
+             "+x": Box((wall, oy, wh), (dx + (ix + wall) / 2, 0, wz), rgba=rgba),
+             "-y": Box((ix, wall, wh), (dx, -(iy + wall) / 2, wz), rgba=rgba),
+             "+y": Box((ix, wall, wh), (dx, (iy + wall) / 2, wz), rgba=rgba)}
+    return [Box((ox, oy, floor), (dx, 0, fz), rgba=rgba)] + [w for k, w in walls.items() if k != open_side]
 
 
 def handled_cup(name: str, inner: tuple[float, float] = (0.06, 0.06), height: float = 0.03, wall: float = 0.004,
@@ -129,17 +135,11 @@ def handled_cup(name: str, inner: tuple[float, float] = (0.06, 0.06), height: fl
     flush with the rim: held by the handle's end, the space above the cup stays free (a ball tossed
     out of it does not hit the hand). The cup's centre is ``handle[0] / 2`` along +x from the base frame
     (the bounding box's centre)."""
-    ix, iy = inner
-    ox, oy = ix + 2 * wall, iy + 2 * wall
+    ox, oy = inner[0] + 2 * wall, inner[1] + 2 * wall
     hl, hw, ht = handle
     dx = hl / 2  # the cup's centre in the bounding box's frame
-    wz, wh = floor / 2, height - floor
-    boxes = [Box((ox, oy, floor), (dx, 0, -(height - floor) / 2), rgba=rgba),
-             Box((wall, oy, wh), (dx - (ix + wall) / 2, 0, wz), rgba=rgba),
-             Box((wall, oy, wh), (dx + (ix + wall) / 2, 0, wz), rgba=rgba),
-             Box((ix, wall, wh), (dx, -(iy + wall) / 2, wz), rgba=rgba),
-             Box((ix, wall, wh), (dx, (iy + wall) / 2, wz), rgba=rgba),
-             Box((hl, hw, ht), (dx - ox / 2 - hl / 2, 0, height / 2 - ht / 2), rgba=rgba)]
+    boxes = open_box_parts(inner, height, wall, floor, rgba, dx=dx)
+    boxes.append(Box((hl, hw, ht), (dx - ox / 2 - hl / 2, 0, height / 2 - ht / 2), rgba=rgba))
     return compound(name, boxes, mass, (ox + hl, oy, height), friction)
 
 

@@ -12,6 +12,7 @@ import pybullet as pb
 
 from ...sim.assets import Box, compound, handled_cup, open_box, rail, socket
 from ...sim.assets import scoop as scoop_asset
+from ...sim.geometry import quat_to_matrix
 from ...sim.world import TABLE_TOP_Z, ObjectSpec
 from .. import predicates as P
 from ..spec import HandDemo, KeyPose, Placement, Scene, Start, TaskSpec
@@ -391,10 +392,7 @@ ASIDE = 0.09  # m: to let the ball fall, the cup moves this far sideways (+y) wh
 
 def ball_in_cup_frame(r, s: Scene, k: int) -> np.ndarray:
     """The ball's centre at step k in the cup's frame, from the centre of the cup's inner floor."""
-    x, y, z, w = r.object_poses[k, r.index("cup"), 3:]
-    m = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    m = quat_to_matrix(r.object_poses[k, r.index("cup"), 3:])
     rel = m.T @ (r.positions("ball")[k] - r.positions("cup")[k])
     return rel - np.array([CUP_HANDLE / 2, 0.0, CUP_FLOOR - s.half("cup")[2]])
 

@@ -6,7 +6,9 @@
 Each (task, kind, seed) trains one policy with `train_single` (runs/bench_single/<task>_<kind>[_tag]_s<seed>),
 evaluated every --eval-every episodes on --eval-episodes held-out scenes by the task's success predicate.
 Kinds: "video" / "image" / "success" name the reward; "goal_only" is the H1 ablation with the video
-reward; "no_cem" the video reward with CEM switched off (training and test). The JSON maps
+reward; "no_cem" the video reward with CEM switched off (training and test); "refined" the video
+reward with the classifier refined on the policy's own episodes (robot-domain negatives, log
+transform; `--set refine.every=50` etc. change it). The JSON maps
 task -> kind[+tag] -> {success (mean final over seeds), best_success, per_seed, episodes, cpu_hours,
 curves}; a later command with more seeds adds to an entry of the same budget and overrides.
 Interrupted runs resume from their last checkpoint when the command is repeated.
@@ -58,16 +60,19 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="DDPGConfig overrides, e.g. critic_heads=1 actor_imitation=0 (ablations)")
+    ap.add_argument("--cache", default="data/cache20", help="decoded-frame cache of the demos (refined runs)")
     ap.add_argument("--tag", default="", help="suffix of the run directories and result keys")
     ap.add_argument("--runs", default="runs/bench_single")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "single_task.json"))
     args = ap.parse_args()
 
-    from concept2robot.commands.train import parse_overrides
+    from concept2robot.commands.train import parse_overrides, split_overrides
     from concept2robot.learn.ddpg import DDPGConfig
     from concept2robot.learn.single_task import SingleTaskConfig, train_single
+    from concept2robot.rewards.robot_negatives import RefineConfig
 
     overrides = parse_overrides(args.set)
+    ddpg_set, refine_set = split_overrides(args.set)
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() else {}
     command = "python benchmarks/single_task_bench.py " + " ".join(
@@ -76,7 +81,8 @@ def main() -> None:
     suffix = f"_{args.tag}" if args.tag else ""
     for task in args.tasks:
         for kind in args.rewards:
-            reward = "video" if kind in ("goal_only", "no_cem") else kind
+            reward = "video" if kind in ("goal_only", "no_cem", "refined") else kind
+            refine = RefineConfig(**{"cache_dir": args.cache, **refine_set}) if kind == "refined" else None
             key = kind + suffix
             prev = result.get(str(task), {}).get(key, {})
             if prev.get("episodes") != args.episodes or prev.get("overrides", {}) != overrides:
@@ -89,9 +95,10 @@ def main() -> None:
                     task=task, reward=reward, classifier=args.classifier if reward != "success" else None,
                     episodes=args.episodes, seed=seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                     checkpoint_every=args.eval_every, goal_only=kind == "goal_only", use_cem=kind != "no_cem",
-                    workers=args.workers, updates_per_episode=0.5,
+                    workers=args.workers, updates_per_episode=0.5, refine=refine,
+                    reward_transform="log" if refine is not None else "prob",
                     ddpg=DDPGConfig(**{"warmup_episodes": args.warmup, "noise_decay_episodes": args.episodes,
-                                       "batch_size": 32, "seed": seed, **overrides}),
+                                       "batch_size": 32, "seed": seed, **ddpg_set}),
                 )
                 t0 = time.perf_counter()
                 run_dir = Path(args.runs) / f"{task}_{kind}{suffix}_s{seed}"

@@ -227,3 +227,102 @@ def test_image_reward_and_success_reward(data, tmp_path):
         make_reward("handcrafted")
     with pytest.raises(ValueError, match="checkpoint"):
         make_reward("video")
+
+
+# -- robot-domain negatives (VICE-style refinement) -------------------------------------------------
+def test_negative_class_loss_is_minus_log_one_minus_p():
+    from concept2robot.rewards.robot_negatives import negative_class_loss
+
+    g = torch.Generator().manual_seed(0)
+    logits = torch.randn(5, 174, generator=g) * 4
+    logits[0, 7] = 30.0  # p_c close to 1 stays finite
+    classes = torch.tensor([7, 3, 100, 0, 173])
+    p = torch.softmax(logits.double(), 1)[torch.arange(5), classes]
+    expected = (-torch.log1p(-p)).mean()
+    assert negative_class_loss(logits.double(), classes).item() == pytest.approx(expected.item(), rel=1e-6)
+    assert torch.isfinite(negative_class_loss(logits, classes))
+    with pytest.raises(ValueError, match="logits must be"):
+        negative_class_loss(logits, classes[:3])
+
+
+def test_clip_store_is_a_ring_aligned_with_the_replay_and_survives_save(tmp_path):
+    from concept2robot.demos.sthsth import ClipConfig
+    from concept2robot.rewards.robot_negatives import ClipStore
+
+    store = ClipStore(3, ClipConfig(clip_len=4, size=16))
+    rng = np.random.default_rng(0)
+    videos = [rng.integers(0, 256, (6, 24, 32, 3), dtype=np.uint8) for _ in range(5)]
+    slots = [store.add(v if i != 3 else None, 90 + i) for i, v in enumerate(videos)]
+    assert slots == [0, 1, 2, 0, 1] and len(store) == 3
+    assert store.classes.tolist() == [93, 94, 92] and store.valid.tolist() == [False, True, True]
+    assert store.newest(5).tolist() == [1, 2]  # newest first, the failed episode (slot 0) left out
+    store.save(tmp_path / "clips.npz")
+    back = ClipStore.load(tmp_path / "clips.npz")
+    assert np.array_equal(back.clips, store.clips) and back.next == store.next == 2 and back.clip == store.clip
+    assert back.add(videos[0], 1) == 2
+
+
+def _with_arm(frames: np.ndarray) -> np.ndarray:
+    """The same motion with a large grey bar across the frame: what a robot arm adds to a hand video."""
+    out = frames.copy()
+    out[:, :, 60:100] = 128
+    return out
+
+
+def test_refiner_learns_the_robot_clips_are_not_the_class_but_keeps_the_demos(trained, data):
+    """Negatives that look like class 93 plus an 'arm' lose class 93; clean 93 clips keep it."""
+    from concept2robot.rewards.robot_negatives import ClassifierRefiner, RefineConfig
+
+    ckpt, _ = trained
+    reward = VideoClassifierReward(ckpt)
+    videos = _validation_videos(data)
+    clean = [f for f, cid in videos if cid == 93]
+    armed = [_with_arm(f) for f in clean]
+    before_armed = reward.score_videos(armed, [93] * len(armed))
+    before_clean = reward.score_videos(clean, [93] * len(clean))
+    refiner = ClassifierRefiner(reward, RefineConfig(demos=str(data), steps=25, batch=4, lr=1e-3), capacity=16, seed=0)
+    for f in armed:
+        refiner.store.add(f, 93)
+    refiner.store.add(None, 93)  # a failed episode: never a negative, keeps -0.1
+    info = refiner.refine()
+    assert set(info) == {"refine/ce", "refine/negative"} and refiner.rounds == 1
+    after_armed = reward.score_videos(armed, [93] * len(armed))
+    after_clean = reward.score_videos(clean, [93] * len(clean))
+    print(f"\np_93 with arm {before_armed.mean():.2f} -> {after_armed.mean():.2f}, clean {before_clean.mean():.2f} -> {after_clean.mean():.2f}")
+    assert after_armed.mean() < 0.5 * before_armed.mean()
+    assert after_clean.mean() > 0.5 and after_clean.mean() > 3 * after_armed.mean()
+    # the stored clips are scored exactly as the reward scores the episodes
+    rescored = refiner.rescore()
+    assert rescored[-1] == pytest.approx(-0.1)
+    assert np.allclose(rescored[:-1], after_armed, atol=2e-3)
+    # the refined network exports as an ordinary classifier checkpoint
+    path = refiner.export(ckpt.parent / "refined.pt")
+    again = VideoClassifierReward(path).score_videos(armed, [93] * len(armed))
+    assert np.allclose(again, after_armed, atol=1e-5)
+
+
+def test_refined_stage1_run_resumes_with_its_classifier(trained, tmp_path, capsys):
+    from concept2robot.learn.replay import ReplayBuffer
+    from concept2robot.rewards.robot_negatives import ClipStore
+
+    ckpt, _ = trained
+    run = tmp_path / "run"
+    args = ["train", "single", "--task", "45", "--classifier", str(ckpt), "--refine", "--warmup", "8",
+            "--eval-every", "8", "--eval-episodes", "2", "--workers", "1", "--out", str(run), "--json",
+            "--set", "batch_size=8", "refine.every=8", "refine.start=8", "refine.steps=2", "refine.batch=4"]
+    assert cli.main(args + ["--episodes", "16"]) == 0
+    capsys.readouterr()
+    first = torch.load(run / "last.pt", weights_only=False)
+    assert first["refiner"]["rounds"] == 2 and first["config"]["reward_transform"] == "log"
+    assert cli.main(args + ["--episodes", "24"]) == 0  # resumes the classifier too
+    capsys.readouterr()
+    last = torch.load(run / "last.pt", weights_only=False)
+    assert last["refiner"]["rounds"] == 3 and last["state"]["episode"] == 24
+    replay, store = ReplayBuffer.load(run / "replay.npz"), ClipStore.load(run / "clips.npz")
+    assert len(replay) == len(store) == 24 and (store.classes[:24] == 45).all()
+    assert load_classifier(run / "classifier_refined.pt")[0] is not None
+    # a refined run needs a classifier reward
+    bad = ["train", "single", "--task", "45", "--reward", "success", "--refine", "--episodes", "4",
+           "--workers", "1", "--out", str(tmp_path / "bad")]
+    assert cli.main(bad) == 2
+    assert "needs a video or image classifier reward" in capsys.readouterr().err

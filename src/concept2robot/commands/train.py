@@ -11,7 +11,11 @@ def register(sub) -> None:
     s.add_argument("--task", required=True)
     s.add_argument("--reward", choices=["video", "image", "success"], default="video")
     s.add_argument("--classifier", default=None, help="classifier checkpoint for the video / image reward")
-    s.add_argument("--reward-transform", choices=["prob", "sigmoid"], default="prob")
+    s.add_argument("--reward-transform", choices=["prob", "sigmoid", "log"], default=None,
+                   help="how the class probability becomes the reward (default: prob; log with --refine)")
+    s.add_argument("--refine", action="store_true",
+                   help="video reward: fine-tune the classifier on the policy's own episodes as negatives "
+                        "of the task's class (VICE-style), alternating with stage 1")
     s.add_argument("--goal-only", action="store_true", help="H1 ablation: goal only, no forces")
     s.add_argument("--no-cem", action="store_true", help="act with the actor alone (ablation)")
     s.add_argument("--episodes", type=int, default=2000)
@@ -24,7 +28,8 @@ def register(sub) -> None:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--device", default="cpu")
     s.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="any other DDPGConfig field, e.g. critic_heads=1 actor_imitation=0 force_knots=0 (ablations)")
+                   help="any other DDPGConfig field, e.g. critic_heads=1 actor_imitation=0 force_knots=0 (ablations); "
+                        "refine.FIELD=VALUE sets a RefineConfig field, e.g. refine.every=50")
     s.add_argument("--out", required=True, help="run directory (checkpoints, logs); an existing run resumes")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_single)
@@ -45,19 +50,42 @@ def parse_overrides(pairs: list[str]) -> dict:
     return out
 
 
+def split_overrides(pairs: list[str]) -> tuple[dict, dict]:
+    """``--set`` pairs -> (DDPGConfig fields, RefineConfig fields given as ``refine.FIELD``)."""
+    from ..rewards.robot_negatives import RefineConfig
+
+    ddpg, refine = {}, {}
+    for key, value in parse_overrides(pairs).items():
+        if key.startswith("refine."):
+            field = key[len("refine."):]
+            if field not in RefineConfig.__dataclass_fields__:
+                raise ValueError(f"unknown refine field {field!r}; choose from {sorted(RefineConfig.__dataclass_fields__)}")
+            refine[field] = value
+        else:
+            ddpg[key] = value
+    return ddpg, refine
+
+
 def cmd_single(args) -> int:
     from ..learn.ddpg import DDPGConfig
     from ..learn.single_task import SingleTaskConfig, train_single
     from ..tasks.registry import get_task
 
+    from ..rewards.robot_negatives import RefineConfig
+
     task = get_task(args.task).id
+    ddpg_set, refine_set = split_overrides(args.set)
+    if refine_set and not args.refine:
+        raise ValueError("refine.* settings need --refine")
+    transform = args.reward_transform or ("log" if args.refine else "prob")
     cfg = SingleTaskConfig(
-        task=task, reward=args.reward, classifier=args.classifier, reward_transform=args.reward_transform,
+        task=task, reward=args.reward, classifier=args.classifier, reward_transform=transform,
+        refine=RefineConfig(**refine_set) if args.refine else None,
         episodes=args.episodes, seed=args.seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
         checkpoint_every=args.eval_every, workers=args.workers, use_cem=not args.no_cem, goal_only=args.goal_only,
         ddpg=DDPGConfig.from_dict({"warmup_episodes": args.warmup, "noise_decay_episodes": args.noise_decay,
                                    "vision": args.vision, "seed": args.seed, "device": args.device,
-                                   **parse_overrides(args.set)}),
+                                   **ddpg_set}),
     )
     summary = train_single(cfg, args.out, progress=not args.json)
     if args.json:

@@ -180,6 +180,15 @@ class ReplayBuffer:
         """Add one episode (ValueError and no change if it is bad)."""
         self.add_batch(np.asarray(image)[None], [instruction], np.asarray(action)[None], [reward], [success])
 
+    def set_rewards(self, rewards: np.ndarray) -> None:
+        """Replace every stored reward (storage-slot order), e.g. after the reward model changed."""
+        rewards = np.asarray(rewards, dtype=np.float64).reshape(-1)
+        if rewards.shape != (self._size,):
+            raise ValueError(f"need {self._size} rewards (one per stored episode), got {rewards.shape[0]}")
+        if not np.isfinite(rewards).all():
+            raise ValueError("non-finite reward(s); rewards unchanged")
+        self._rewards[: self._size] = rewards
+
     # --- reading ----------------------------------------------------------------------------------
     def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
         """Uniform sample with replacement (deterministic given ``rng``)."""

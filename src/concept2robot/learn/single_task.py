@@ -11,6 +11,11 @@ One loop, in this order, each iteration:
   4. every ``eval_every`` episodes, evaluate the deterministic policy on fixed held-out seeds
      (success predicate), keep the best checkpoint, and write the last checkpoint + replay buffer
      so an interrupted run resumes exactly where it stopped.
+
+With ``refine`` set (video reward only), every ``refine.every`` episodes the classifier is also
+fine-tuned with the newest stored episodes as negatives of the task's class (VICE-style, see
+``rewards.robot_negatives``) and every stored reward is rescored, so the reward keeps up with
+what the policy does and the critic never fits stale rewards.
 """
 from __future__ import annotations
 
@@ -22,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..rewards.robot_negatives import RefineConfig
 from .ddpg import DDPGCEM, DDPGConfig
 
 EVAL_SEED_BASE = 1_000_000  # evaluation scenes never overlap training scenes
@@ -32,7 +38,7 @@ class SingleTaskConfig:
     task: int = 93
     reward: str = "video"  # "video", "image" or "success"
     classifier: str | None = None  # checkpoint for the video / image reward
-    reward_transform: str = "prob"  # "prob" or "sigmoid" (the reference's sigmoid(174 p - 2))
+    reward_transform: str = "prob"  # "prob", "sigmoid" (the reference's sigmoid(174 p - 2)) or "log"
     episodes: int = 2000
     seed: int = 0
     rollout_batch: int = 8
@@ -49,16 +55,19 @@ class SingleTaskConfig:
     torch_threads: int = 1  # the simulation workers use the other cores
     replay_max_bytes: int = 2 * 1024**3
     ddpg: DDPGConfig = field(default_factory=lambda: DDPGConfig(warmup_episodes=200, noise_decay_episodes=2000))
+    refine: RefineConfig | None = None  # robot-domain negatives for the video classifier (off: None)
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["ddpg"] = self.ddpg.to_dict()
+        d["refine"] = self.refine.to_dict() if self.refine is not None else None
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "SingleTaskConfig":
         d = dict(d)
         d["ddpg"] = DDPGConfig.from_dict(d.get("ddpg", {}))
+        d["refine"] = RefineConfig.from_dict(d["refine"]) if d.get("refine") else None
         return cls(**d)
 
 
@@ -153,6 +162,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     cfg.ddpg.use_cem = cfg.use_cem
     cfg_path = out / "config.json"
     last_path, best_path, replay_path = out / "last.pt", out / "best.pt", out / "replay.npz"
+    clips_path = out / "clips.npz"
     if cfg_path.exists():
         saved = json.loads(cfg_path.read_text())
         mine = cfg.to_dict()
@@ -167,6 +177,15 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     switch_at = cfg.episodes * cfg.goal_stage if not cfg.goal_only else float("inf")
     replay = ReplayBuffer(capacity=cfg.ddpg.replay_capacity, max_bytes=cfg.replay_max_bytes,
                           action_dim=7 + 7 * cfg.ddpg.steps, instructions=[spec.template])
+    refiner = None
+    if cfg.refine is not None:
+        from ..rewards.reward import VideoClassifierReward
+        from ..rewards.robot_negatives import ClassifierRefiner
+
+        if not isinstance(reward_model, VideoClassifierReward):
+            raise ValueError("refine (robot-domain negatives) needs a video or image classifier reward, "
+                             f"not --reward {cfg.reward}")
+        refiner = ClassifierRefiner(reward_model, cfg.refine, capacity=replay.capacity, seed=cfg.seed)
     state = {"episode": 0, "best_success": -1.0, "curve": [], "cpu_seconds": 0.0,
              "stage": "goal" if switch_at > 0 else "forces"}
     if last_path.exists():
@@ -176,13 +195,19 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
         learner.load_state_dict(ckpt["learner"])
         if replay_path.exists():
             replay = ReplayBuffer.load(replay_path)
+        if refiner is not None:
+            from ..rewards.robot_negatives import ClipStore
+
+            refiner.load_state_dict(ckpt["refiner"])
+            if clips_path.exists():
+                refiner.store = ClipStore.load(clips_path)
         print(f"resuming {out} at episode {state['episode']} ({state['stage']} stage)")
     else:
         learner = build_learner(cfg, state["stage"])
     update_rng = np.random.default_rng([cfg.seed, state["episode"], 5])
     tb = SummaryWriter(str(out / "tb"))
     scenes = InitialScenes(cfg.task)
-    bar = tqdm(total=cfg.episodes, initial=state["episode"], unit="ep", desc=f"task {cfg.task} ({cfg.reward})",
+    bar = tqdm(total=cfg.episodes, initial=state["episode"], unit="ep", desc=f"task {cfg.task} ({cfg.reward}{', refined' if refiner is not None else ''})",
                disable=not progress)
     t_cpu0 = time.process_time()
     t_wall0 = time.perf_counter()
@@ -191,8 +216,9 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
 
     def save(path: Path) -> None:
         tmp = path.with_suffix(".tmp")
+        extra = {"refiner": refiner.state_dict()} if refiner is not None else {}
         torch.save({"learner": learner.state_dict(), "state": state, "config": cfg.to_dict(),
-                    "task": cfg.task, "instruction": spec.template}, tmp)
+                    "task": cfg.task, "instruction": spec.template, **extra}, tmp)
         os.replace(tmp, path)
 
     with EpisodePool(workers=cfg.workers, render_every=cfg.render_every if reward_model is not None else 0,
@@ -216,12 +242,19 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
             if finite.any():
                 replay.add_batch(images[finite], [spec.template] * int(finite.sum()), actions[finite],
                                  rewards[finite], successes[finite])
+                if refiner is not None:
+                    for rec in (rec for rec, ok in zip(records, finite) if ok):
+                        refiner.store.add(None if rec.failed else rec.frames, cfg.task)
             state["episode"] += n
             bar.update(n)
             ep = state["episode"]
             tb.add_scalar("train/reward", float(np.mean(rewards[finite])) if finite.any() else 0.0, ep)
             tb.add_scalar("train/success", float(successes.mean()), ep)
             tb.add_scalar("train/noise_sigma", learner.noise_sigma(), ep)
+            if refiner is not None and ep >= cfg.refine.start and ep % cfg.refine.every < n:
+                for k, v in refiner.refine().items():
+                    tb.add_scalar(k, v, ep)
+                replay.set_rewards(refiner.rescore())
             if len(replay) >= cfg.ddpg.batch_size and not learner.in_warmup:
                 updates_owed += n * cfg.updates_per_episode
                 while updates_owed >= 1:
@@ -246,6 +279,9 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
             if ep % cfg.checkpoint_every < n or ep >= cfg.episodes:
                 save(last_path)
                 replay.save(replay_path)
+                if refiner is not None:
+                    refiner.store.save(clips_path)
+                    refiner.export(out / "classifier_refined.pt")
     bar.close()
     tb.close()
     scenes.close()

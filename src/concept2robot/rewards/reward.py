@@ -35,9 +35,11 @@ __all__ = [
     "SuccessReward",
     "make_reward",
     "REWARD_KINDS",
+    "REWARD_TRANSFORMS",
 ]
 
 FAILED_REWARD = -0.1
+REWARD_TRANSFORMS = ("prob", "sigmoid", "log")
 
 
 @runtime_checkable
@@ -68,8 +70,8 @@ class VideoClassifierReward:
         failed_reward: float = FAILED_REWARD,
         labels: LabelSet | None = None,
     ):
-        if transform not in ("prob", "sigmoid"):
-            raise ValueError(f"transform must be 'prob' or 'sigmoid', got {transform!r}")
+        if transform not in REWARD_TRANSFORMS:
+            raise ValueError(f"transform must be one of {REWARD_TRANSFORMS}, got {transform!r}")
         self.ckpt = str(ckpt)
         self.transform = transform
         self.device = torch.device(device)
@@ -107,6 +109,8 @@ class VideoClassifierReward:
     def _transform(self, p: np.ndarray) -> np.ndarray:
         if self.transform == "prob":
             return p
+        if self.transform == "log":
+            return 1.0 + np.log10(np.maximum(p, 1e-4)) / 4.0
         return 1.0 / (1.0 + np.exp(-(self.num_classes * p - 2.0)))
 
     def score_videos(self, frames: Sequence[np.ndarray], task_ids: Sequence[int]) -> np.ndarray:

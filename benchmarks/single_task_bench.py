@@ -60,6 +60,8 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="DDPGConfig overrides, e.g. critic_heads=1 actor_imitation=0 (ablations)")
+    ap.add_argument("--robot-look", choices=["robot", "hand"], default="robot",
+                    help="hand: frames show the demonstrator's hand in the robot's place (use with --tag)")
     ap.add_argument("--cache", default="data/cache20", help="decoded-frame cache of the demos (refined runs)")
     ap.add_argument("--tag", default="", help="suffix of the run directories and result keys")
     ap.add_argument("--runs", default="runs/bench_single")
@@ -95,7 +97,7 @@ def main() -> None:
                     task=task, reward=reward, classifier=args.classifier if reward != "success" else None,
                     episodes=args.episodes, seed=seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                     checkpoint_every=args.eval_every, goal_only=kind == "goal_only", use_cem=kind != "no_cem",
-                    workers=args.workers, updates_per_episode=0.5, refine=refine,
+                    workers=args.workers, updates_per_episode=0.5, refine=refine, robot_look=args.robot_look,
                     reward_transform="log" if refine is not None else "prob",
                     ddpg=DDPGConfig(**{"warmup_episodes": args.warmup, "noise_decay_episodes": args.episodes,
                                        "batch_size": 32, "seed": seed, **ddpg_set}),

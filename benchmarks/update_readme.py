@@ -102,7 +102,10 @@ def single_section(s: dict) -> list[str]:
              "Success rate of the deterministic policy (actor + CEM) on 20 held-out scenes at the end of training "
              "(mean over seeds; per seed in brackets), by the task's success predicate. `video` learns from the "
              "classifier's score only, `success` from the predicate (H3), `goal_only` is the video reward without "
-             "forces (H1), `no_cem` the video reward with CEM off. Paper: the single-task experts of Table I. "
+             "forces (H1), `no_cem` the video reward with CEM off, `refined*` the video reward with the classifier "
+             "refined during training on the policy's own episodes as negatives of the task's class (`c2r train single "
+             "--refine`; `_dann` adds hand-vs-robot feature alignment and no negatives, `_fast` refines twice as often on "
+             "the newest 150 episodes; own-episode AUC then uses the final refined classifier). Paper: the single-task experts of Table I. "
              "CPU hours = wall time x 2 cores. *Own-episode AUC*: how well the reward ranked the learner's own "
              "training episodes that met the predicate above those that did not (seed 0; in brackets, how many of "
              "its training episodes succeeded): 0.5 means the reward could not tell them apart. Commands:", ""]

@@ -84,3 +84,30 @@ def test_pool_is_deterministic_across_workers():
     for a, b in zip(inline, parallel):
         np.testing.assert_allclose(a.record.object_poses, b.record.object_poses, atol=1e-9)
         assert a.success == b.success
+
+
+def test_hand_look_paints_the_demonstrator_over_the_robot_and_keeps_the_physics():
+    """robot_look="hand": no Panda pixels, the sleeve where the arm was, identical object motion."""
+    from concept2robot.demos.hand import SLEEVE_COLOURS
+    from concept2robot.sim.world import SimConfig
+
+    with EpisodePool(workers=1, render_every=6) as pool:
+        robot = pool.run([Job(87, 3, "oracle", keep_frames=True)])[0]
+    with EpisodePool(workers=1, render_every=6, robot_look="hand") as pool:
+        hand = pool.run([Job(87, 3, "oracle", keep_frames=True)])[0]
+    assert robot.success and hand.success
+    assert np.allclose(robot.record.object_poses, hand.record.object_poses, atol=1e-6)
+    assert np.allclose(robot.record.ee_reached, hand.record.ee_reached, atol=1e-6)
+
+    def grey(frames):  # the Panda's light-grey links (the white sky excluded)
+        f = frames.astype(int)
+        return ((f.min(-1) > 120) & (f.max(-1) < 245) & (f.max(-1) - f.min(-1) < 12)).mean()
+
+    def sleeve(frames):
+        target = np.array(SLEEVE_COLOURS[0]) * 255
+        return (np.abs(frames.astype(int) - target).max(-1) < 40).mean()
+
+    assert grey(robot.record.frames) > 0.02 and grey(hand.record.frames) < 0.001
+    assert sleeve(hand.record.frames) > 0.005 and sleeve(robot.record.frames) < 0.001
+    with pytest.raises(ValueError, match="robot_look"):
+        World(SimConfig(robot_look="ghost"))

@@ -24,8 +24,9 @@ def cmd_eval(args) -> int:
 
     learner, ckpt = load_policy(args.policy, args.checkpoint, device=args.device)
     task = get_task(args.task if args.task is not None else ckpt["task"]).id
-    scenes = InitialScenes(task)
-    with EpisodePool(workers=args.workers, render_every=0, goal_only=learner.config.goal_only) as pool:
+    look = ckpt["config"].get("robot_look", "robot")  # the policy sees what it was trained on
+    scenes = InitialScenes(task, look)
+    with EpisodePool(workers=args.workers, render_every=0, goal_only=learner.config.goal_only, robot_look=look) as pool:
         res = evaluate_policy(learner, task, args.episodes, pool, scenes, use_cem=not args.no_cem)
     scenes.close()
     res = {"task": task, "policy": str(args.policy), "checkpoint": args.checkpoint, **res}

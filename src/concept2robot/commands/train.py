@@ -16,6 +16,9 @@ def register(sub) -> None:
     s.add_argument("--refine", action="store_true",
                    help="video reward: fine-tune the classifier on the policy's own episodes as negatives "
                         "of the task's class (VICE-style), alternating with stage 1")
+    s.add_argument("--robot-look", choices=["robot", "hand"], default="robot",
+                   help="hand: every frame shows the demonstrator's hand in the robot's place (cross-painting), "
+                        "so the classifier scores videos like the ones it learnt from")
     s.add_argument("--goal-only", action="store_true", help="H1 ablation: goal only, no forces")
     s.add_argument("--no-cem", action="store_true", help="act with the actor alone (ablation)")
     s.add_argument("--episodes", type=int, default=2000)
@@ -80,7 +83,7 @@ def cmd_single(args) -> int:
     transform = args.reward_transform or ("log" if args.refine else "prob")
     cfg = SingleTaskConfig(
         task=task, reward=args.reward, classifier=args.classifier, reward_transform=transform,
-        refine=RefineConfig(**refine_set) if args.refine else None,
+        refine=RefineConfig(**refine_set) if args.refine else None, robot_look=args.robot_look,
         episodes=args.episodes, seed=args.seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
         checkpoint_every=args.eval_every, workers=args.workers, use_cem=not args.no_cem, goal_only=args.goal_only,
         ddpg=DDPGConfig.from_dict({"warmup_episodes": args.warmup, "noise_decay_episodes": args.noise_decay,

@@ -50,50 +50,11 @@ class HandActor:
         self.world = world
         self.style = style
         c = world.client
-        s = style.scale
-        skin = [*style.skin, 1.0]
-        ph = [v * s for v in self.PALM_HALF]
-        L = self.FINGER_LEN * s
-        # grasp point: between the fingertips, 11 mm above their ends (as for the Panda's pads)
-        self.grasp_offset = np.array([0.0, 0.0, -(ph[2] + L) + 0.011])
-        finger_half = [0.008 * s, 0.0075 * s, L / 2]
-        thumb_half = [0.009 * s, 0.009 * s, L * 0.42]
-        links = []
-        # fingers and thumb span x in [-14, 14] mm and y in [-30, 30] mm, like the closed pads
-        for y in (-0.0225, -0.0075, 0.0075, 0.0225):
-            links.append((finger_half, [0.005 * s, y * s, -(ph[2] + L / 2)], True))
-        links.append((thumb_half, [-0.005 * s, 0.0, -(ph[2] + thumb_half[2])], True))
-        col_ids, vis_ids, positions = [], [], []
-        for half, pos, collide in links:
-            col_ids.append(pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c) if collide else -1)
-            vis_ids.append(pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=skin, physicsClientId=c))
-            positions.append(pos)
-        # forearm in a sleeve, reaching back over the table (visual only)
-        arm_len = 0.34 * s
-        arm_dir = np.array([-0.75, 0.0, 0.66])
-        arm_dir /= np.linalg.norm(arm_dir)
-        arm_q = pb.getQuaternionFromEuler([0.0, -np.arccos(arm_dir[2]), 0.0])
-        col_ids.append(-1)
-        vis_ids.append(pb.createVisualShape(pb.GEOM_CYLINDER, radius=0.032 * s, length=arm_len,
-                                            rgbaColor=[*style.sleeve, 1.0], visualFrameOrientation=arm_q,
-                                            physicsClientId=c))
-        positions.append(list(arm_dir * (arm_len / 2 + 0.02 * s)))
-        n = len(col_ids)
-        self.body = pb.createMultiBody(
-            baseMass=0.6,
-            baseCollisionShapeIndex=pb.createCollisionShape(pb.GEOM_BOX, halfExtents=ph, physicsClientId=c),
-            baseVisualShapeIndex=pb.createVisualShape(pb.GEOM_BOX, halfExtents=ph, rgbaColor=skin, physicsClientId=c),
-            basePosition=[0.5, 0.0, 0.4],
-            linkMasses=[0.02] * n, linkCollisionShapeIndices=col_ids, linkVisualShapeIndices=vis_ids,
-            linkPositions=positions, linkOrientations=[[0, 0, 0, 1]] * n,
-            linkInertialFramePositions=[[0, 0, 0]] * n, linkInertialFrameOrientations=[[0, 0, 0, 1]] * n,
-            linkParentIndices=[0] * n, linkJointTypes=[pb.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n,
-            physicsClientId=c,
-        )
+        self.body, self.grasp_offset, n = build_hand_body(c, style, dynamic=True)
         for link in range(-1, n):
             pb.changeDynamics(self.body, link, lateralFriction=0.9, physicsClientId=c)
         self._n_links = n
-        self._n_fingers = len(links)
+        self._n_fingers = HAND_FINGERS
         self._open = False
         self._drive = pb.createConstraint(self.body, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
                                           [0.5, 0.0, 0.4], physicsClientId=c)
@@ -273,3 +234,84 @@ class HandActor:
         self._set_collisions(True)  # leave no filter behind for the next body with these ids
         pb.removeConstraint(self._drive, physicsClientId=self.world.client)
         pb.removeBody(self.body, physicsClientId=self.world.client)
+
+
+HAND_FINGERS = 5  # four fingers and a thumb: the hand's first links
+
+
+def build_hand_body(client: int, style: HandStyle, dynamic: bool = True) -> tuple[int, np.ndarray, int]:
+    """The hand's multibody: palm (base), four fingers and a thumb (colliding when ``dynamic``) and
+    a sleeved forearm (visual only). Returns (body, grasp point in the palm frame, link count).
+
+    ``dynamic=False`` builds a massless, collision-free copy that only shows up in renders
+    (:class:`HandPainter`).
+    """
+    c = client
+    s = style.scale
+    skin = [*style.skin, 1.0]
+    ph = [v * s for v in HandActor.PALM_HALF]
+    L = HandActor.FINGER_LEN * s
+    # grasp point: between the fingertips, 11 mm above their ends (as for the Panda's pads)
+    grasp_offset = np.array([0.0, 0.0, -(ph[2] + L) + 0.011])
+    finger_half = [0.008 * s, 0.0075 * s, L / 2]
+    thumb_half = [0.009 * s, 0.009 * s, L * 0.42]
+    links = []
+    # fingers and thumb span x in [-14, 14] mm and y in [-30, 30] mm, like the closed pads
+    for y in (-0.0225, -0.0075, 0.0075, 0.0225):
+        links.append((finger_half, [0.005 * s, y * s, -(ph[2] + L / 2)]))
+    links.append((thumb_half, [-0.005 * s, 0.0, -(ph[2] + thumb_half[2])]))
+    col_ids, vis_ids, positions = [], [], []
+    for half, pos in links:
+        col_ids.append(pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c) if dynamic else -1)
+        vis_ids.append(pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=skin, physicsClientId=c))
+        positions.append(pos)
+    # forearm in a sleeve, reaching back over the table (visual only)
+    arm_len = 0.34 * s
+    arm_dir = np.array([-0.75, 0.0, 0.66])
+    arm_dir /= np.linalg.norm(arm_dir)
+    arm_q = pb.getQuaternionFromEuler([0.0, -np.arccos(arm_dir[2]), 0.0])
+    col_ids.append(-1)
+    vis_ids.append(pb.createVisualShape(pb.GEOM_CYLINDER, radius=0.032 * s, length=arm_len,
+                                        rgbaColor=[*style.sleeve, 1.0], visualFrameOrientation=arm_q,
+                                        physicsClientId=c))
+    positions.append(list(arm_dir * (arm_len / 2 + 0.02 * s)))
+    n = len(col_ids)
+    body = pb.createMultiBody(
+        baseMass=0.6 if dynamic else 0.0,
+        baseCollisionShapeIndex=pb.createCollisionShape(pb.GEOM_BOX, halfExtents=ph, physicsClientId=c) if dynamic else -1,
+        baseVisualShapeIndex=pb.createVisualShape(pb.GEOM_BOX, halfExtents=ph, rgbaColor=skin, physicsClientId=c),
+        basePosition=[0.5, 0.0, 0.4],
+        linkMasses=[0.02 if dynamic else 0.0] * n, linkCollisionShapeIndices=col_ids, linkVisualShapeIndices=vis_ids,
+        linkPositions=positions, linkOrientations=[[0, 0, 0, 1]] * n,
+        linkInertialFramePositions=[[0, 0, 0]] * n, linkInertialFrameOrientations=[[0, 0, 0, 1]] * n,
+        linkParentIndices=[0] * n, linkJointTypes=[pb.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n,
+        physicsClientId=c,
+    )
+    return body, grasp_offset, n
+
+
+class HandPainter:
+    """Shows the demonstrator's hand in place of the Panda in every frame (``SimConfig.robot_look="hand"``).
+
+    Why: the reward classifier learns from hand videos only, so a robot video is out of its
+    training distribution, and near-miss robot motions can score like the task (see the stage-1
+    benchmark). Painting the demonstrator's embodiment over the robot, as cross-painting does
+    for real robots (e.g. Mirage, Chen et al. 2024), removes that gap: the robot keeps all its
+    physics, its visuals become transparent (TinyRenderer skips alpha-0 shapes, which also makes a
+    frame ~3x cheaper), and a collision-free hand is put at the gripper's grasp point before
+    each frame. The hand keeps the default style; the demonstrations randomise theirs.
+    """
+
+    def __init__(self, world: World, style: HandStyle = HandStyle()):
+        self.world = world
+        c = world.client
+        for link in range(-1, pb.getNumJoints(world.robot, physicsClientId=c)):
+            pb.changeVisualShape(world.robot, link, rgbaColor=[1, 1, 1, 0], physicsClientId=c)
+        self.body, self.grasp_offset, _ = build_hand_body(c, style, dynamic=False)
+
+    def update(self) -> None:
+        pos, quat, _, _ = self.world.ee_state()
+        r = quat_to_matrix(quat) @ TOOL_DOWN.T
+        palm = np.asarray(pos) - r @ self.grasp_offset
+        pb.resetBasePositionAndOrientation(self.body, palm.tolist(), matrix_to_quat(r).tolist(),
+                                           physicsClientId=self.world.client)

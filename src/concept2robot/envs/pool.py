@@ -36,13 +36,13 @@ class Result:
 _WORKER: dict = {}
 
 
-def _init_worker(render_every: int, controller: str, goal_only: bool) -> None:
+def _init_worker(render_every: int, controller: str, goal_only: bool, robot_look: str = "robot") -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from ..sim.world import SimConfig, World
     from ..trajectory import TrajectoryModel
 
     _WORKER.clear()
-    _WORKER["world"] = World(SimConfig(controller=controller))
+    _WORKER["world"] = World(SimConfig(controller=controller, robot_look=robot_look))
     _WORKER["model"] = TrajectoryModel(goal_only=goal_only)
     _WORKER["render_every"] = render_every
     _WORKER["tasks"] = {}
@@ -98,9 +98,10 @@ def _run_job(job: Job) -> Result:
 class EpisodePool:
     """Run jobs in ``workers`` processes (0 or 1: in this process). Use as a context manager."""
 
-    def __init__(self, workers: int = 1, render_every: int = 1, controller: str = "osc", goal_only: bool = False):
+    def __init__(self, workers: int = 1, render_every: int = 1, controller: str = "osc", goal_only: bool = False,
+                 robot_look: str = "robot"):
         self.workers = max(1, int(workers))
-        self._args = (render_every, controller, goal_only)
+        self._args = (render_every, controller, goal_only, robot_look)
         self._pool = None
         if self.workers > 1:
             ctx = mp.get_context("spawn")

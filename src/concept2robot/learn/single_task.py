@@ -56,6 +56,8 @@ class SingleTaskConfig:
     replay_max_bytes: int = 2 * 1024**3
     ddpg: DDPGConfig = field(default_factory=lambda: DDPGConfig(warmup_episodes=200, noise_decay_episodes=2000))
     refine: RefineConfig | None = None  # robot-domain negatives for the video classifier (off: None)
+    robot_look: str = "robot"  # "hand": every frame (policy image and reward video) shows the
+    # demonstrator's hand in the robot's place (sim.world.SimConfig.robot_look)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -96,12 +98,12 @@ def make_reward_model(cfg: SingleTaskConfig):
 class InitialScenes:
     """Renders the initial image of (task, seed) in this process, as the workers will see it."""
 
-    def __init__(self, task: int):
-        from ..sim.world import World
+    def __init__(self, task: int, robot_look: str = "robot"):
+        from ..sim.world import SimConfig, World
         from ..tasks.registry import get_task
         from ..tasks.runtime import TaskInstance
 
-        self.world = World()
+        self.world = World(SimConfig(robot_look=robot_look))
         self.instance = TaskInstance(get_task(task), self.world)
 
     def images(self, seeds: list[int]) -> np.ndarray:
@@ -206,7 +208,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
         learner = build_learner(cfg, state["stage"])
     update_rng = np.random.default_rng([cfg.seed, state["episode"], 5])
     tb = SummaryWriter(str(out / "tb"))
-    scenes = InitialScenes(cfg.task)
+    scenes = InitialScenes(cfg.task, cfg.robot_look)
     bar = tqdm(total=cfg.episodes, initial=state["episode"], unit="ep", desc=f"task {cfg.task} ({cfg.reward}{', refined' if refiner is not None else ''})",
                disable=not progress)
     t_cpu0 = time.process_time()
@@ -222,7 +224,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
         os.replace(tmp, path)
 
     with EpisodePool(workers=cfg.workers, render_every=cfg.render_every if reward_model is not None else 0,
-                     goal_only=cfg.ddpg.goal_only) as pool:
+                     goal_only=cfg.ddpg.goal_only, robot_look=cfg.robot_look) as pool:
         while state["episode"] < cfg.episodes:
             if state["stage"] == "goal" and state["episode"] >= switch_at:
                 forces = build_learner(cfg, "forces", language=learner.language)

@@ -67,6 +67,9 @@ CAMERA_LEFT_TO_RIGHT = np.array([0.0, 1.0, 0.0])
 CAMERA_AWAY = np.array([-1.0, 0.0, 0.0])
 
 
+ROBOT_LOOKS = ("robot", "hand")
+
+
 @dataclass(frozen=True)
 class SimConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
@@ -76,6 +79,7 @@ class SimConfig:
     table_center_xy: tuple[float, float] = (0.3, 0.0)
     table_rgba: tuple[float, float, float, float] = (0.62, 0.5, 0.38, 1.0)
     gui: bool = False
+    robot_look: str = "robot"  # "robot", or "hand": frames show the demonstrator's hand in its place
 
 
 @dataclass(frozen=True)
@@ -174,6 +178,13 @@ class World:
         self._view = pb.computeViewMatrix(cam.eye, cam.target, [0, 0, 1], physicsClientId=c)
         self._proj = pb.computeProjectionMatrixFOV(cam.fov_deg, cam.width / cam.height, cam.near, cam.far, physicsClientId=c)
         self.set_arm(REST_POSE, opening=1.0)
+        if self.config.robot_look not in ROBOT_LOOKS:
+            raise ValueError(f"robot_look must be one of {ROBOT_LOOKS}, got {self.config.robot_look!r}")
+        self.painter = None
+        if self.config.robot_look == "hand":
+            from ..demos.hand import HandPainter  # demos builds on sim; imported only when asked for
+
+            self.painter = HandPainter(self)
 
     # --- lifecycle ------------------------------------------------------------------------------
     def close(self) -> None:
@@ -440,6 +451,8 @@ class World:
         table is rendered once into a backdrop (colour + depth) and each frame draws only the
         robot and objects, composited over the backdrop by depth: the same picture at half the cost.
         """
+        if self.painter is not None:
+            self.painter.update()
         back_rgb, back_depth = self._backdrop_image()
         rgb, depth = self._camera_image(self.client)
         front = depth < back_depth

@@ -28,11 +28,11 @@ def env_section(env: dict) -> list[str]:
              f"Reference-style episode (full-mesh Panda, 300-step reset, 49 steps, 50 TinyRenderer frames): "
              f"{ref['s_per_episode']:.2f} s ({ref['episodes_per_s']:.2f} episodes/s; reset {ref['breakdown_s']['reset']:.2f} s, "
              f"frames {ref['breakdown_s']['render']:.2f} s, steps {ref['breakdown_s']['steps']:.2f} s).", "",
-             "| workers | frames / episode | episodes/s | speed-up vs reference | ms physics / control / render / rest per episode |",
-             "|---|---|---|---|---|"]
+             "| workers | frames / episode | robot look | episodes/s | speed-up vs reference | ms physics / control / render / rest per episode |",
+             "|---|---|---|---|---|---|"]
     for r in env["runs"].values():
         b = r["breakdown_ms"]
-        lines.append(f"| {r['workers']} | {r['frames_per_episode']} | {r['episodes_per_s']:.2f} | "
+        lines.append(f"| {r['workers']} | {r['frames_per_episode']} | {r.get('robot_look', 'robot')} | {r['episodes_per_s']:.2f} | "
                      f"{r['speedup_vs_reference']:.1f}x | {b['physics']:.0f} / {b['control']:.0f} / {b['render']:.0f} / {b['other']:.0f} |")
     lines += ["", f"Two workers vs one (50 frames): {env['two_worker_scaling_50_frames']:.2f}x.", ""]
     for t in env["tracking"]:

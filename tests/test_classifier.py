@@ -189,6 +189,10 @@ def test_video_reward_prefers_the_matching_task(trained, data):
     assert mixed[0] == pytest.approx(-0.1) and mixed[1] == pytest.approx(matched[0], abs=1e-5)
     sig = VideoClassifierReward(ckpt, transform="sigmoid").score([_record(f, cid) for f, cid in videos[:3]])
     assert np.allclose(sig, 1 / (1 + np.exp(-(174 * matched[:3] - 2))), atol=1e-4)
+    log = VideoClassifierReward(ckpt, transform="log").score([_record(f, cid) for f, cid in videos[:3]])
+    assert np.allclose(log, 1 + np.log10(np.maximum(matched[:3], 1e-4)) / 4, atol=1e-4) and np.all(log <= 1)
+    with pytest.raises(ValueError, match="transform must be one of"):
+        VideoClassifierReward(ckpt, transform="exp")
     # robot-like episodes: 50 frames at 160x120 are sampled down to the clip length
     long = np.repeat(videos[0][0], 3, axis=0)[:50]
     assert reward.score([_record(long, videos[0][1])]).shape == (1,)

@@ -23,11 +23,11 @@ def register(sub) -> None:
     p.set_defaults(func=lambda a: (p.print_help(), 0)[1])
 
 
-def run_episodes(task: int, episodes: int, workers: int, render_every: int) -> dict:
+def run_episodes(task: int, episodes: int, workers: int, render_every: int, robot_look: str = "robot") -> dict:
     from ..envs.pool import EpisodePool, Job
 
     jobs = [Job(task, 1000 + i, "oracle", keep_frames=False) for i in range(episodes)]
-    with EpisodePool(workers=workers, render_every=render_every) as pool:
+    with EpisodePool(workers=workers, render_every=render_every, robot_look=robot_look) as pool:
         pool.run(jobs[: max(workers, 1)])  # warm up: worker start, scene build
         t0 = time.perf_counter()
         results = pool.run(jobs)

@@ -26,6 +26,8 @@ def register(sub) -> None:
     p.add_argument("--classifier-epochs", type=int, default=25)
     p.add_argument("--episodes", type=int, default=450, help="stage-1 training episodes")
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--robot-look", choices=["robot", "hand"], default="robot",
+                   help="hand: stage 1 sees the robot painted as the demonstrator (see README)")
     p.set_defaults(func=cmd_demo)
 
 
@@ -66,7 +68,7 @@ def cmd_demo(args) -> int:
     run = os.path.join(out, f"policy_{args.task}")
     cfg = SingleTaskConfig(task=args.task, reward="video", classifier=ckpt, episodes=args.episodes,
                            eval_every=max(50, args.episodes // 3), eval_episodes=10, checkpoint_every=50,
-                           workers=args.workers, updates_per_episode=0.5,
+                           workers=args.workers, updates_per_episode=0.5, robot_look=args.robot_look,
                            ddpg=DDPGConfig(warmup_episodes=min(100, args.episodes // 3), batch_size=32,
                                            noise_decay_episodes=args.episodes))
     summary = train_single(cfg, run)
@@ -74,11 +76,11 @@ def cmd_demo(args) -> int:
 
     print("5/5 videos of the oracle and the learned policy")
     learner, _ = load_policy(run, "best")
-    scenes = InitialScenes(args.task)
+    scenes = InitialScenes(args.task, args.robot_look)
     image = scenes.images([7])
     action = learner.act(image, [learner_instruction(args.task)], explore=False)[0]
     scenes.close()
-    with EpisodePool(workers=1, render_every=1) as pool:
+    with EpisodePool(workers=1, render_every=1, robot_look=args.robot_look) as pool:
         oracle, policy = pool.run([Job(args.task, 7, "oracle"), Job(args.task, 7, action)])
     write_video(os.path.join(out, "oracle.mp4"), oracle.record.frames, fps=24)
     write_video(os.path.join(out, "policy.mp4"), policy.record.frames, fps=24)

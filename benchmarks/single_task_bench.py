@@ -105,9 +105,11 @@ def main() -> None:
                 t0 = time.perf_counter()
                 run_dir = Path(args.runs) / f"{task}_{kind}{suffix}_s{seed}"
                 finished = (run_dir / "summary.json").exists() and str(seed) in finals
+                already = (run_dir / "summary.json").exists()
                 summary = train_single(cfg, run_dir, progress=True)
                 if not finished:  # re-running a finished seed only refreshes its figures
-                    seconds += time.perf_counter() - t0
+                    # a run finished earlier but missing from the JSON: its own last wall-clock figure
+                    seconds += summary["curve"][-1]["wall_s"] if already and summary["curve"] else time.perf_counter() - t0
                 fidelity[str(seed)] = own_episode_fidelity(run_dir)
                 finals[str(seed)] = summary["final_success"]
                 bests[str(seed)] = summary["best_success"]
@@ -121,6 +123,7 @@ def main() -> None:
                 "overrides": overrides,
                 "command": command,
             }
+            result = json.loads(out.read_text()) if out.exists() else {}  # another command may have written since
             result.setdefault(str(task), {})[key] = entry
             out.write_text(json.dumps(result, indent=1))
             print(f"task {task} {key}: success {entry['success']:.2f} over seeds {sorted(finals)}", flush=True)

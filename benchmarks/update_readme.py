@@ -105,7 +105,9 @@ def single_section(s: dict) -> list[str]:
              "forces (H1), `no_cem` the video reward with CEM off, `refined*` the video reward with the classifier "
              "refined during training on the policy's own episodes as negatives of the task's class (`c2r train single "
              "--refine`; `_dann` adds hand-vs-robot feature alignment and no negatives, `_fast` refines twice as often on "
-             "the newest 150 episodes; own-episode AUC then uses the final refined classifier). Paper: the single-task experts of Table I. "
+             "the newest 150 episodes; own-episode AUC then uses the final refined classifier). A `_hand` suffix: "
+             "the robot painted as the demonstrator in every frame (`--robot-look hand`); `_h5`: 5 critic heads, "
+             "pessimism 2. Paper: the single-task experts of Table I. "
              "CPU hours = wall time x 2 cores. *Own-episode AUC*: how well the reward ranked the learner's own "
              "training episodes that met the predicate above those that did not (seed 0; in brackets, how many of "
              "its training episodes succeeded): 0.5 means the reward could not tell them apart. Commands:", ""]

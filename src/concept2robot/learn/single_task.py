@@ -166,7 +166,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     last_path, best_path, replay_path = out / "last.pt", out / "best.pt", out / "replay.npz"
     clips_path = out / "clips.npz"
     if cfg_path.exists():
-        saved = json.loads(cfg_path.read_text())
+        saved = SingleTaskConfig.from_dict(json.loads(cfg_path.read_text())).to_dict()  # fields added since: defaults
         mine = cfg.to_dict()
         diff = {k for k in mine if k not in ("episodes", "workers") and saved.get(k) != mine[k]}
         if diff:

@@ -62,6 +62,7 @@ def main() -> None:
                     help="DDPGConfig overrides, e.g. critic_heads=1 actor_imitation=0 (ablations)")
     ap.add_argument("--robot-look", choices=["robot", "hand"], default="robot",
                     help="hand: frames show the demonstrator's hand in the robot's place (use with --tag)")
+    ap.add_argument("--no-cem", action="store_true", help="CEM off for every kind of this command (use with --tag)")
     ap.add_argument("--cache", default="data/cache20", help="decoded-frame cache of the demos (refined runs)")
     ap.add_argument("--tag", default="", help="suffix of the run directories and result keys")
     ap.add_argument("--runs", default="runs/bench_single")
@@ -78,8 +79,9 @@ def main() -> None:
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() else {}
     command = "python benchmarks/single_task_bench.py " + " ".join(
+        f"--{k.replace('_', '-')}" if v is True else
         f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
-        for k, v in vars(args).items() if k not in ("out", "runs") and v not in ("", []))
+        for k, v in vars(args).items() if k not in ("out", "runs") and v not in ("", [], False))
     suffix = f"_{args.tag}" if args.tag else ""
     for task in args.tasks:
         for kind in args.rewards:
@@ -96,7 +98,7 @@ def main() -> None:
                 cfg = SingleTaskConfig(
                     task=task, reward=reward, classifier=args.classifier if reward != "success" else None,
                     episodes=args.episodes, seed=seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-                    checkpoint_every=args.eval_every, goal_only=kind == "goal_only", use_cem=kind != "no_cem",
+                    checkpoint_every=args.eval_every, goal_only=kind == "goal_only", use_cem=kind != "no_cem" and not args.no_cem,
                     workers=args.workers, updates_per_episode=0.5, refine=refine, robot_look=args.robot_look,
                     reward_transform="log" if refine is not None else "prob",
                     ddpg=DDPGConfig(**{"warmup_episodes": args.warmup, "noise_decay_episodes": args.episodes,

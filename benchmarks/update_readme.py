@@ -107,7 +107,7 @@ def single_section(s: dict) -> list[str]:
              "--refine`; `_dann` adds hand-vs-robot feature alignment and no negatives, `_fast` refines twice as often on "
              "the newest 150 episodes; own-episode AUC then uses the final refined classifier). A `_hand` suffix: "
              "the robot painted as the demonstrator in every frame (`--robot-look hand`); `_h5`: 5 critic heads, "
-             "pessimism 2. Paper: the single-task experts of Table I. "
+             "pessimism 2; `_no_cem`: CEM off (`--no-cem`). Paper: the single-task experts of Table I. "
              "CPU hours = wall time x 2 cores. *Own-episode AUC*: how well the reward ranked the learner's own "
              "training episodes that met the predicate above those that did not (seed 0; in brackets, how many of "
              "its training episodes succeeded): 0.5 means the reward could not tell them apart. Commands:", ""]
@@ -126,7 +126,7 @@ def single_section(s: dict) -> list[str]:
                 video.append(e["success"])
             own = next(iter(e.get("own_episodes", {}).values()), {})
             auc = ""
-            if own and kind != "success":
+            if own and not kind.startswith("success"):
                 auc = f"{fmt(own.get('reward_auc_own_episodes'))} ({own['train_successes']})"
             elif own:
                 auc = f"- ({own['train_successes']})"

@@ -72,9 +72,8 @@ def split_overrides(pairs: list[str]) -> tuple[dict, dict]:
 def cmd_single(args) -> int:
     from ..learn.ddpg import DDPGConfig
     from ..learn.single_task import SingleTaskConfig, train_single
-    from ..tasks.registry import get_task
-
     from ..rewards.robot_negatives import RefineConfig
+    from ..tasks.registry import get_task
 
     task = get_task(args.task).id
     ddpg_set, refine_set = split_overrides(args.set)

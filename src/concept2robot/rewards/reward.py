@@ -102,9 +102,13 @@ class VideoClassifierReward:
                 if f.ndim != 4 or f.shape[0] == 0:
                     raise ValueError(f"episode video must be (K>0, H, W, 3), got shape {f.shape}")
                 clips.append(clip_from_frames(f, self.clip, augment=False))
-            x = torch.stack(clips).to(self.device)
-            out[start : start + len(chunk)] = torch.softmax(self.model(x).float(), dim=1).cpu().numpy()
+            out[start : start + len(chunk)] = self.clip_probabilities(torch.stack(clips))
         return out
+
+    @torch.no_grad()
+    def clip_probabilities(self, clips: torch.Tensor) -> np.ndarray:
+        """(N, num_classes) softmax probabilities for N clips already preprocessed (normalised)."""
+        return torch.softmax(self.model(clips.to(self.device)).float(), dim=1).cpu().numpy()
 
     def _transform(self, p: np.ndarray) -> np.ndarray:
         if self.transform == "prob":

@@ -254,16 +254,15 @@ class ClassifierRefiner:
         for start in range(0, len(ok), 64):
             part = ok[start:start + 64]
             s = slots[part]
-            p = torch.softmax(self.model(self._as_input(self.store.clips[s])).float(), 1).cpu().numpy()
+            p = self.reward.clip_probabilities(self._as_input(self.store.clips[s]))
             out[part] = self.reward._transform(p[np.arange(len(s)), self.store.classes[s]])
         return out
 
     def export(self, path: str | os.PathLike) -> Path:
         """The refined network as an ordinary classifier checkpoint (usable as --classifier)."""
-        from concept2robot.rewards.training import CHECKPOINT_FORMAT, _save_atomic
+        from concept2robot.rewards.training import _read_checkpoint, _save_atomic
 
-        ckpt = torch.load(self.reward.ckpt, map_location="cpu", weights_only=True)
-        assert ckpt.get("format") == CHECKPOINT_FORMAT
+        ckpt = _read_checkpoint(self.reward.ckpt)
         ckpt["model"] = {k: v.detach().cpu() for k, v in self.model.state_dict().items()}
         ckpt["refined"] = {"from": self.reward.ckpt, "rounds": self.rounds, **self.cfg.to_dict()}
         _save_atomic(ckpt, Path(path))

@@ -94,6 +94,7 @@ def main() -> None:
             finals, bests = dict(prev.get("per_seed", {})), dict(prev.get("best_per_seed", {}))
             curves, seconds = dict(prev.get("curves", {})), prev.get("cpu_hours", 0.0) * 3600 / 2
             fidelity = dict(prev.get("own_episodes", {}))
+            references = dict(prev.get("reference_per_seed", {}))
             for seed in args.seeds:
                 cfg = SingleTaskConfig(
                     task=task, reward=reward, classifier=args.classifier if reward != "success" else None,
@@ -115,6 +116,8 @@ def main() -> None:
                 fidelity[str(seed)] = own_episode_fidelity(run_dir)
                 finals[str(seed)] = summary["final_success"]
                 bests[str(seed)] = summary["best_success"]
+                if summary["curve"] and summary["curve"][-1].get("reference_success_rate") is not None:
+                    references[str(seed)] = summary["curve"][-1]["reference_success_rate"]
                 curves[str(seed)] = [(c["episode"], c["success_rate"], round(c["reward_mean"], 4)) for c in summary["curve"]]
                 print(f"task {task} {key} seed {seed}: final {finals[str(seed)]} (best {bests[str(seed)]})", flush=True)
             entry = {
@@ -125,6 +128,9 @@ def main() -> None:
                 "overrides": overrides,
                 "command": command,
             }
+            if references:  # the reference implementation's looser predicate on the same final evaluation
+                entry["reference_per_seed"] = references
+                entry["reference_success"] = float(np.mean(list(references.values())))
             result = json.loads(out.read_text()) if out.exists() else {}  # another command may have written since
             result.setdefault(str(task), {})[key] = entry
             out.write_text(json.dumps(result, indent=1))

@@ -411,3 +411,36 @@ def test_self_imitation_pulls_the_actor_onto_a_replayed_success(enc):
     start = 0.6
     assert distance_after(5.0) < 0.25 * start
     assert distance_after(0.0) > 0.7 * start
+
+
+def test_action_cost_pulls_cem_and_the_actor_towards_small_actions_where_q_is_flat(enc):
+    """With a critic that is flat in the action (all weights zero), the objective is -cost alone: CEM
+    returns a cheaper action than the actor's, and actor steps shrink the actor's action."""
+    learner = DDPGCEM(_config(warmup_episodes=0, action_cost=0.2, actor_preact_penalty=0.0, actor_imitation=0.0,
+                              actor_lr=1e-3, actor_update_every=1), enc)
+    with pytest.raises(ValueError, match="action_cost"):
+        _config(action_cost=-1.0)
+    a = torch.as_tensor(np.stack([HIGH, np.zeros_like(HIGH)]).astype(np.float32))
+    cost = learner.action_cost(a).numpy()
+    assert cost == pytest.approx([0.4, 0.0])  # 0.2 x (goal dims at the bound + force dims at the bound)
+    for p in learner.critic.parameters():
+        p.data.zero_()
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 256, (2, 24, 32, 3), dtype=np.uint8)
+    ins = [I0, I1]
+    start = (0.6 * HIGH[None].repeat(2, 0)).astype(np.float64)
+    best, obj = learner.cem(img, ins, start)
+    start_cost = learner.action_cost(torch.as_tensor(start, dtype=torch.float32)).numpy()
+    assert np.all(obj > -start_cost + 1e-4)  # strictly cheaper than where it started
+    assert np.all(obj == pytest.approx(-learner.action_cost(torch.as_tensor(best, dtype=torch.float32)).numpy(), abs=1e-5))
+
+    def mean_abs() -> float:
+        return float(np.abs(learner.act(img, ins, explore=False, use_cem=False) / np.maximum(HIGH, 1e-6)).mean())
+
+    before = mean_abs()
+    batch = dict(images=img, instructions=ins, actions=np.zeros((2, A), np.float32), rewards=np.zeros(2, np.float32))
+    for _ in range(30):
+        for p in learner.critic.parameters():
+            p.data.zero_()  # keep Q flat: only the cost drives the actor
+        learner.update(batch)
+    assert mean_abs() < 0.8 * before

@@ -77,3 +77,29 @@ def test_check_merge_rows(tmp_path):
     assert table["command"] == "full" and [r["task"] for r in table["tasks"]] == [5, 93, 153]
     assert table["tasks"][1] == {"task": 93, "oracle_success": 1.0, "command": "sub"} and "command" not in table["tasks"][0]
     assert merge_rows(str(tmp_path / "missing.json"), [{"task": 1}], "sub")["tasks"] == [{"task": 1}]
+
+
+TABLE_I = (40, 42, 86, 87, 93, 94, 104, 105)
+
+
+def test_reference_predicates_are_looser_and_only_on_table_i_tasks(world):
+    """The reference implementation's predicates: the oracle meets them, the partner's oracle does not,
+    and a pull that lifts the cube 8 cm fails our predicate but passes the reference's."""
+    from concept2robot.tasks.registry import all_tasks
+
+    assert {t.id for t in all_tasks() if t.reference_success is not None} == set(TABLE_I)
+    for tid in TABLE_I:
+        spec = get_task(tid)
+        inst = TaskInstance(spec, world, render_every=0)
+        scene = inst.reset(3)
+        rec = inst.run(inst.oracle(scene))
+        assert rec.extras["success"] and rec.extras["reference_success"], tid
+        partner = TaskInstance(get_task(spec.partner), world, render_every=0)
+        pscene = partner.reset(3)
+        prec = partner.run(partner.oracle(pscene))
+        assert not spec.reference_success(prec, pscene), f"partner {spec.partner}'s oracle meets {tid}'s reference predicate"
+    inst = TaskInstance(get_task(87), world, render_every=0)
+    action = inst.oracle(inst.reset(4)).copy()
+    action[2] += 0.08  # end 8 cm higher: the cube is lifted
+    rec = inst.run(action)
+    assert rec.extras["reference_success"] and not rec.extras["success"]

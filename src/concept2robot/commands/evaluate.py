@@ -33,6 +33,8 @@ def cmd_eval(args) -> int:
     if args.json:
         print(json.dumps(res))
     else:
+        ref = res["reference_success_rate"]
+        ref_text = "" if ref is None else f"; by the reference implementation's looser predicate {ref:.2f}"
         print(f"task {task}: success {res['success_rate']:.2f} over {res['episodes']} episodes "
-              f"({res['blowups']} physics blow-ups)")
+              f"({res['blowups']} physics blow-ups){ref_text}")
     return 0

@@ -72,13 +72,16 @@ def cmd_list(args) -> int:
     from ..tasks.registry import all_tasks
 
     rows = [{"id": t.id, "template": t.template, "family": t.family, "objects": list(t.object_names),
-             "success": t.success_text, "partner": t.partner, "env_id": t.env_id} for t in all_tasks()]
+             "success": t.success_text, "reference_success": t.reference_text or None,
+             "partner": t.partner, "env_id": t.env_id} for t in all_tasks()]
     if args.json:
         print(json.dumps(rows, indent=1))
     else:
         for r in rows:
             print(f"{r['id']:>4}  {r['family']:<15} {r['template']:<70} {','.join(r['objects'])}")
             print(f"      success: {r['success']}")
+            if r["reference_success"]:
+                print(f"      reference implementation's predicate: {r['reference_success']}")
     return 0
 
 

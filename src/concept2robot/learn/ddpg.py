@@ -73,6 +73,11 @@ class DDPGConfig:
     actor_preact_penalty: float = 1e-3
     actor_force_penalty: float = 0.0  # L2 on the forces (relative to their envelope) in the actor loss:
     # the forces stage then only departs from the goal stage's straight path where the critic insists
+    action_cost: float = 0.0  # the actor and CEM maximise Q(s, a) - action_cost * mean|a| / half range
+    # (goal dims, plus force dims when they are on): the reference's reward shaping r - 0.1..0.2 mean|goal|,
+    # applied exactly rather than learnt, so the critic still regresses the reward model's own score.
+    # Why: the classifier extrapolates at the bounds, and a policy that drifts to the goal box's corners
+    # (or opens the gripper for nothing) pays for it.
     warmup_episodes: int = 1000
     warmup_sigma: float = 0.5
     noise_sigma_start: float = 0.5
@@ -102,6 +107,8 @@ class DDPGConfig:
             raise ValueError("actor_update_every and batch_size must be >= 1")
         if not 0 <= self.noise_sigma_end <= self.noise_sigma_start:
             raise ValueError("need 0 <= noise_sigma_end <= noise_sigma_start")
+        if not (self.action_cost >= 0 and np.isfinite(self.action_cost)):
+            raise ValueError(f"action_cost must be a finite number >= 0, got {self.action_cost}")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -214,6 +221,15 @@ class DDPGCEM:
             images = torch.from_numpy(np.ascontiguousarray(images))
         return images.to(self.device)
 
+    def action_cost(self, actions: torch.Tensor) -> torch.Tensor:
+        """``config.action_cost`` x mean |a| relative to the half range, per action: goal dims, and
+        force dims unless goal-only (then they are 0 anyway); any leading shape (..., A) -> (...)."""
+        rel = (actions / self._half_range_t).abs()
+        cost = rel[..., :DOF].mean(-1)
+        if not self.config.goal_only:
+            cost = cost + rel[..., DOF:].mean(-1)
+        return self.config.action_cost * cost
+
     def _clip(self, a: np.ndarray) -> np.ndarray:
         return np.clip(a, self.low, self.high).astype(np.float32)
 
@@ -261,14 +277,18 @@ class DDPGCEM:
 
     @torch.no_grad()
     def cem(self, images: ImagesLike, instructions: Instructions, init_actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """CEM on the critic around ``init_actions`` (B, A): (best actions, their Q) per context."""
+        """CEM on the critic around ``init_actions`` (B, A): (best actions, their objective: Q minus the
+        action cost) per context."""
         c = self.config
         with _frozen(self.critic):
             emb = self.critic.embed(self._images(images), self._tokens(instructions))
 
             def score(cands: np.ndarray) -> np.ndarray:
                 t = torch.from_numpy(cands.astype(np.float32)).to(self.device)
-                return self.critic.q_from_embedding(emb, t, c.critic_pessimism).float().cpu().numpy()
+                q = self.critic.q_from_embedding(emb, t, c.critic_pessimism)
+                if c.action_cost:
+                    q = q - self.action_cost(t)
+                return q.float().cpu().numpy()
 
             return cem_search(score, init_actions, self.low, self.high, samples=c.cem_samples, elites=c.cem_elites,
                               iterations=c.cem_iterations, init_sigma=c.cem_init_sigma, rng=self.rng,
@@ -321,9 +341,12 @@ class DDPGCEM:
                     emb = self.critic.embed(img, tf)
                 a_pi, pre = self.actor.from_embedding(self.actor.encoder(img, tf), return_preact=True)
                 q_pi = self.critic.q_from_embedding(emb, a_pi, c.critic_pessimism)
-                actor_loss = -q_pi.mean()
+                objective = q_pi - self.action_cost(a_pi) if c.action_cost else q_pi
+                actor_loss = -objective.mean()
                 if c.actor_imitation:
-                    weight = torch.relu(r - q_pi.detach())  # how much better the replayed action did
+                    # how much better the replayed action did, by the same objective
+                    replayed = r - self.action_cost(a) if c.action_cost else r
+                    weight = torch.relu(replayed - objective.detach())
                     rel = ((a_pi - a) / self._half_range_t).pow(2)
                     dist = rel[:, :DOF].mean(1) + (rel[:, DOF:].mean(1) if not c.goal_only else 0.0)
                     actor_loss = actor_loss + c.actor_imitation * (weight * dist).mean()

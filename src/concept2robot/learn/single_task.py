@@ -130,7 +130,7 @@ def evaluate_policy(learner: DDPGCEM, task: int, episodes: int, pool, scenes: In
 
     instruction = get_task(task).template
     seeds = [seed_base + i for i in range(episodes)]
-    successes, rewards, blowups = [], [], 0
+    successes, reference, rewards, blowups = [], [], [], 0
     train_rng, learner.rng = learner.rng, np.random.default_rng([seed_base, 4242])
     try:
         for start in range(0, episodes, 16):
@@ -139,12 +139,16 @@ def evaluate_policy(learner: DDPGCEM, task: int, episodes: int, pool, scenes: In
             actions = learner.act(images, [instruction] * len(chunk), explore=False, use_cem=use_cem)
             results = pool.run([Job(task, s, a, keep_frames=reward_model is not None) for s, a in zip(chunk, actions)])
             successes += [r.success for r in results]
+            reference += [r.record.extras.get("reference_success") for r in results]
             blowups += sum(r.record.failed for r in results)
             rewards += list(score_records(reward_model, [r.record for r in results]))
     finally:
         learner.rng = train_rng
+    has_reference = all(x is not None for x in reference)
     return {"success_rate": float(np.mean(successes)), "reward_mean": float(np.mean(rewards)),
-            "episodes": episodes, "blowups": int(blowups)}
+            "episodes": episodes, "blowups": int(blowups),
+            # the reference implementation's looser predicate (Table I tasks only), for comparison with the paper
+            "reference_success_rate": float(np.mean(reference)) if has_reference else None}
 
 
 def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool = True) -> dict:

@@ -98,6 +98,8 @@ class TaskInstance:
                                    graspable=self.spec.graspable, start_opening=scene.opening,
                                    probe=self.spec.probe)
         record.extras["success"] = self.success(record, scene)
+        if self.spec.reference_success is not None:
+            record.extras["reference_success"] = (not record.failed) and bool(self.spec.reference_success(record, scene))
         return record
 
     def success(self, record: EpisodeRecord, scene: Scene | None = None) -> bool:

@@ -132,6 +132,10 @@ class TaskSpec:
         return self.placeholders or self.object_names[: self.template.count("something")]
     probe: ProbeFn | None = None  # extra per-step state recorded into EpisodeRecord.extras
     demo: HandDemo = HandDemo()  # how the demonstrating hand departs from the robot's script
+    # The reference implementation's looser predicate, where the reference document gives one (the
+    # Table I tasks): reported next to ``success`` so figures compare with the paper's; never a reward.
+    reference_success: SuccessFn | None = None
+    reference_text: str = ""
 
     def demo_script(self, scene: Scene) -> list[KeyPose]:
         """The key poses the demonstrating hand follows: its own where the spec gives them."""

@@ -36,15 +36,21 @@ def _name(direction: np.ndarray) -> str:
 
 
 # --- pushing along the table (93, 94) -----------------------------------------------------------
+def _push_start(d: np.ndarray) -> tuple[float, float, float]:
+    """The hand starts low beside the cube, 3 cm off the face the push comes from, as the pulls start
+    with the cube held: from 12 cm above the cube a push needs a detour (down beside it, then across)
+    that neither a straight goal-only path nor smooth force noise found in 1000 episodes, with any
+    reward (0 and 1 successes with the predicate itself as the reward)."""
+    gap = CUBE.size[1] / 2 + FINGER_HALF_Y + 0.03
+    return tuple(float(v) for v in -d * gap)
+
+
 def push(task_id: int, template: str, direction: np.ndarray, partner: int) -> TaskSpec:
     d = np.asarray(direction, float)
 
     def script(s: Scene) -> list[KeyPose]:
-        c = s.pos("cube")
-        side = c - d * (s.half("cube")[1] + FINGER_HALF_Y + 0.03)
-        end = c + d * 0.13
-        return [KeyPose(0.2, side + [0, 0, 0.08], 0.0), KeyPose(0.35, side, 0.0),
-                KeyPose(0.68, end, 0.0), KeyPose(0.8, end + [0, 0, 0.08], 0.0)]
+        end = s.pos("cube") + d * 0.13
+        return [KeyPose(0.55, end, 0.0), KeyPose(0.75, end + [0, 0, 0.08], 0.0)]
 
     def success(r, s: Scene) -> bool:
         disp = P.displacement(r, "cube")
@@ -52,15 +58,18 @@ def push(task_id: int, template: str, direction: np.ndarray, partner: int) -> Ta
                 and not P.ever_held(r, "cube") and P.upright(r, "cube") and P.resting(r, "cube", rest_z(s, "cube")))
 
     return TaskSpec(
-        task_id, template, "push", (CUBE,), {"cube": TABLE_SPOT}, Start("cube", (0, 0, 0.12), 0.0),
+        task_id, template, "push", (CUBE,), {"cube": TABLE_SPOT}, Start("cube", _push_start(d), 0.0),
         script, success,
         f"the robot pushed the cube (never grasping it) more than 10 cm {_name(d)} (within 32 deg); it ends upright on the table",
         partner=partner,
+        reference_success=lambda r, s: P.along(r, "cube", d) > 0.1,
+        reference_text=f"the cube's y changed by more than 10 cm {_name(d)}",
     )
 
 
 # --- pulling a held object along the table (86, 87) ------------------------------------------
-def pull(task_id: int, template: str, direction: np.ndarray, partner: int) -> TaskSpec:
+def pull(task_id: int, template: str, direction: np.ndarray, partner: int, ref_distance: float) -> TaskSpec:
+    """``ref_distance``: the reference predicate's threshold (5 cm for 86, 10 cm for 87)."""
     d = np.asarray(direction, float)
 
     def script(s: Scene) -> list[KeyPose]:
@@ -76,6 +85,8 @@ def pull(task_id: int, template: str, direction: np.ndarray, partner: int) -> Ta
         script, success,
         f"the cube, held in the gripper, slid more than 10 cm {_name(d)} without lifting off the table (< 3 cm)",
         partner=partner,
+        reference_success=lambda r, s: P.held_at_end(r, "cube") and P.along(r, "cube", d) > ref_distance,
+        reference_text=f"the cube, held at the end, moved more than {ref_distance * 100:.0f} cm {_name(d)}",
     )
 
 
@@ -111,12 +122,18 @@ def move_relative(task_id: int, template: str, sign: int, partner: int) -> TaskS
                 and P.in_cone(disp * [1, 1, 0], sign * away, 0.85)
                 and np.linalg.norm(P.displacement(r, "reference")) < 0.03)
 
+    def reference_success(r, s: Scene) -> bool:
+        gap = np.linalg.norm(r.positions("block") - r.positions("reference"), axis=1)
+        return (gap[-1] - gap[0]) * sign > 0.05
+
     word = "grows" if sign > 0 else "shrinks"
     return TaskSpec(
         task_id, template, "move-relative", (REFERENCE, BLOCK), REL_LAYOUT, Start("block", (0, 0, 0), 0.0, hold=True),
         script, success,
         f"the held block's horizontal distance to the blue box {word} by more than 10 cm, moving along the line between them (32 deg) at about the same height (< 5 cm), the box left in place",
         partner=partner, placeholders=("block", "reference"),
+        reference_success=reference_success,
+        reference_text=f"the block-to-box distance {word} by more than 5 cm",
     )
 
 
@@ -148,12 +165,20 @@ def put_relative(task_id: int, template: str, sign: int, partner: int) -> TaskSp
         return (not P.held_at_end(r, "block") and beyond > 0.0 and lateral
                 and P.resting(r, "block", rest_z(s, "block")) and np.linalg.norm(P.displacement(r, "reference")) < 0.03)
 
+    def reference_success(r, s: Scene) -> bool:
+        a, b = r.positions("block")[-1], r.positions("reference")[-1]
+        ha, hb = s.half("block"), s.half("reference")
+        beyond = (b[0] - hb[0]) - (a[0] + ha[0]) if sign > 0 else (a[0] - ha[0]) - (b[0] + hb[0])
+        return beyond > 0.0 and P.resting(r, "block", rest_z(s, "block"))
+
     where = "beyond the far face (from the camera)" if sign > 0 else "beyond the near face"
     return TaskSpec(
         task_id, template, "put-relative", (REFERENCE, BLOCK), PUT_LAYOUT, Start("block", (0, 0, 0), 0.0, hold=True),
         script, success,
         f"the block was released and rests on the table entirely {where} of the blue box, overlapping it sideways",
         partner=partner, placeholders=("block", "reference"),
+        reference_success=reference_success,
+        reference_text=f"the block rests on the table entirely {where} of the blue box",
     )
 
 
@@ -303,8 +328,8 @@ def poke(task_id: int, template: str, kind: str) -> TaskSpec:
 TASKS = [
     push(93, "Pushing something from left to right", RIGHT, 94),
     push(94, "Pushing something from right to left", -RIGHT, 93),
-    pull(86, "Pulling something from left to right", RIGHT, 87),
-    pull(87, "Pulling something from right to left", -RIGHT, 86),
+    pull(86, "Pulling something from left to right", RIGHT, 87, 0.05),
+    pull(87, "Pulling something from right to left", -RIGHT, 86, 0.1),
     move_relative(40, "Moving something away from something", +1, 42),
     move_relative(42, "Moving something closer to something", -1, 40),
     put_relative(104, "Putting something behind something", +1, 105),

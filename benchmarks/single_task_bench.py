@@ -101,7 +101,6 @@ def main() -> None:
                     episodes=args.episodes, seed=seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                     checkpoint_every=args.eval_every, goal_only=kind == "goal_only", use_cem=kind != "no_cem" and not args.no_cem,
                     workers=args.workers, updates_per_episode=0.5, refine=refine, robot_look=args.robot_look,
-                    reward_transform="log" if refine is not None else "prob",
                     ddpg=DDPGConfig(**{"warmup_episodes": args.warmup, "noise_decay_episodes": args.episodes,
                                        "batch_size": 32, "seed": seed, **ddpg_set}),
                 )

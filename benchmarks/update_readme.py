@@ -110,11 +110,15 @@ def single_section(s: dict) -> list[str]:
              "pessimism 2; `_no_cem`: CEM off (`--no-cem`). Paper: the single-task experts of Table I. "
              "CPU hours = wall time x 2 cores. *Own-episode AUC*: how well the reward ranked the learner's own "
              "training episodes that met the predicate above those that did not (seed 0; in brackets, how many of "
-             "its training episodes succeeded): 0.5 means the reward could not tell them apart. Commands:", ""]
+             "its training episodes succeeded): 0.5 means the reward could not tell them apart. *Reference "
+             "predicate*: the same final evaluation judged by the reference implementation's looser predicate "
+             "(`c2r tasks list`; e.g. 87: held and moved > 10 cm left, with no cone or lift limit), which the "
+             "paper's figures used; filled in for earlier runs by `python benchmarks/reference_predicate_eval.py`. "
+             "Commands:", ""]
     lines += [f"    {c}" for c in commands] + [""]
-    lines += ["| task | reward | final success | best during training | paper | episodes | CPU hours | own-episode AUC | curve, seed 0 (episode: success) |",
-              "|---|---|---|---|---|---|---|---|---|"]
-    video = []
+    lines += ["| task | reward | final success | reference predicate | best during training | paper | episodes | CPU hours | own-episode AUC | curve, seed 0 (episode: success) |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    video, video_ref = [], []
     for task, kinds in sorted(s.items(), key=lambda kv: int(kv[0])):
         for kind, e in kinds.items():
             seeds = e.get("per_seed", {})
@@ -124,17 +128,22 @@ def single_section(s: dict) -> list[str]:
             paper = fmt(PAPER_SINGLE_TASK[task]) if kind == "video" and task in PAPER_SINGLE_TASK else ""
             if kind == "video" and task in PAPER_SINGLE_TASK:
                 video.append(e["success"])
+                if e.get("reference_success") is not None:
+                    video_ref.append(e["reference_success"])
+            ref = fmt(e["reference_success"]) if e.get("reference_success") is not None else ""
             own = next(iter(e.get("own_episodes", {}).values()), {})
             auc = ""
             if own and not kind.startswith("success"):
                 auc = f"{fmt(own.get('reward_auc_own_episodes'))} ({own['train_successes']})"
             elif own:
                 auc = f"- ({own['train_successes']})"
-            lines.append(f"| {task} | {kind} | {fmt(e['success'])}{per} | {fmt(e['best_success'])} | {paper} | "
+            lines.append(f"| {task} | {kind} | {fmt(e['success'])}{per} | {ref} | {fmt(e['best_success'])} | {paper} | "
                          f"{e['episodes']} | {e['cpu_hours']:.2f} | {auc} | {curve} |")
     if video:
         lines += ["", f"Video reward, mean final success over the {len(video)} Table I tasks measured: "
-                      f"{fmt(sum(video) / len(video))} (paper's experts on all 8: 0.745)."]
+                      f"{fmt(sum(video) / len(video))} (paper's experts on all 8: 0.745)"
+                      + (f"; by the reference's predicate: {fmt(sum(video_ref) / len(video_ref))} over {len(video_ref)}."
+                         if video_ref else ".")]
     return lines + [""]
 
 

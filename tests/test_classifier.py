@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from concept2robot import cli
-from concept2robot.demos.sthsth import LabelSet, load_labels, write_synthetic_sthsth
+from concept2robot.demos.sthsth import LabelSet, SthSthDataset, load_labels, write_synthetic_sthsth
 from concept2robot.demos.video_io import read_video
 from concept2robot.rewards.classifiers import ARCHS, DEFAULT_CLIPS, make_classifier, make_video_classifier
 from concept2robot.rewards.reward import (
@@ -330,3 +330,29 @@ def test_refined_stage1_run_resumes_with_its_classifier(trained, tmp_path, capsy
            "--workers", "1", "--out", str(tmp_path / "bad")]
     assert cli.main(bad) == 2
     assert "needs a video or image classifier reward" in capsys.readouterr().err
+
+
+def test_outlier_exposure_makes_background_clips_no_class(tmp_path):
+    """Trained with a 'background' split of still squares, the classifier puts little mass on its classes
+    for still squares it never saw; without it, they take nearly all of it. Moving squares stay right."""
+    root = tmp_path / "data"
+    write_synthetic_sthsth(root, class_ids=CLASS_IDS, train_per_class=8, val_per_class=4, frames=16, background=12)
+    unseen = tmp_path / "unseen"
+    write_synthetic_sthsth(unseen, class_ids=(93,), train_per_class=1, val_per_class=1, frames=16, seed=5, background=8)
+    still = torch.stack([SthSthDataset(unseen, "background", clip_len=16, size=64)[i][0] for i in range(8)])
+    mass = {}
+    for weight in (0.0, 1.0):
+        ckpt = tmp_path / f"w{weight}.pt"
+        summary = train_classifier(root, "compact", ckpt, epochs=EPOCHS, tensorboard=False, background_weight=weight,
+                                   **dict(FAST, batch_size=4))
+        model, _ = load_classifier(ckpt)
+        with torch.no_grad():
+            p = torch.softmax(model(still.float()), 1)[:, list(CLASS_IDS)].sum(1)
+        mass[weight] = float(p.mean())
+        assert summary["val_top1"] >= 0.9, (weight, summary["val_top1"])
+    assert torch.load(tmp_path / "w1.0.pt", weights_only=False)["config"]["background_clips"] == 12
+    assert mass[0.0] > 0.6 and mass[1.0] < 0.15, mass  # measured: 0.74 and 0.035
+    with pytest.raises(ValueError, match="background"):
+        train_classifier(tmp_path / "unseen", "compact", tmp_path / "x.pt", epochs=1, background_weight=-1.0, **FAST)
+    with pytest.raises(CheckpointMismatchError, match="background_weight"):
+        train_classifier(root, "compact", tmp_path / "w1.0.pt", epochs=EPOCHS + 1, tensorboard=False, **FAST)

@@ -80,3 +80,29 @@ def test_keep_shape_and_shift_timing():
         delay = shifted[0].t - 0.1
         assert abs(shifted[1].t - shifted[0].t - 0.2) < 1e-12 and abs(delay * 49 - round(delay * 49)) < 1e-9
     assert _time_warp(keys, 1.15, "shift")[0].t == pytest.approx(0.1 + 5 / 49)
+
+
+def test_background_clips_show_the_hand_moving_and_nothing_else(tmp_path):
+    """Background clips: only in empty-handed task scenes, no template, resumable; re-performed, the hand
+    moved and no object moved or was touched."""
+    from concept2robot.demos.generate import BACKGROUND_BASE, attempt_background, background_tasks
+
+    assert background_tasks([93, 45, 47, 86]) == [93, 47]  # 45 and 86 start holding the object
+    root = tmp_path / "demos"
+    stats = generate(root, [93, 45], DemoConfig(per_task=1, workers=1, background_per_task=2), progress=False)
+    assert stats["background 93"]["kept"] == 2 and "background 45" not in stats
+    bg = json.loads((root / "background.json").read_text())
+    assert len(bg) == 2 and all(set(e) == {"id"} and int(e["id"]) // ID_STRIDE == BACKGROUND_BASE + 93 for e in bg)
+    generate(root, [93, 45], DemoConfig(per_task=1, workers=1, background_per_task=3), progress=False)
+    bg2 = json.loads((root / "background.json").read_text())
+    assert [e["id"] for e in bg2[:2]] == [e["id"] for e in bg] and len(bg2) == 3
+    ds = SthSthDataset(root, "background", clip_len=8, size=64)
+    assert len(ds) == 3 and ds.targets() == [-1, -1, -1]
+    index = int(bg[0]["id"]) % ID_STRIDE
+    record, _, spec, _ = perform(93, index, 0, background=True)
+    cube = record.positions("cube")
+    assert np.abs(cube - cube[0]).max() < 0.01 and not record.contact.any()
+    assert np.linalg.norm(record.ee_positions - record.ee_positions[0], axis=1).max() > 0.08
+    assert attempt_background(93, index, 0)["success"]
+    frames = read_video(root / "videos" / f"{bg[0]['id']}.webm")
+    assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean() > 0.5  # the hand moved on screen

@@ -47,6 +47,7 @@ def _train(args: argparse.Namespace) -> int:
         progress=not args.json,
         resume=not args.restart,
         num_threads=args.threads,
+        background_weight=args.background_weight,
     )
     if args.json:
         print(json.dumps(_jsonable(summary)))
@@ -111,6 +112,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     tr.add_argument("--cache-dir", default=None, help="cache decoded, resized frames here (npz per video)")
     tr.add_argument("--classes", nargs="+", default=None, help="train only on these class ids / templates")
     tr.add_argument("--threads", type=int, default=None, help="torch intra-op threads")
+    tr.add_argument("--background-weight", type=float, default=0.0,
+                    help="outlier exposure: weight of a loss pulling the classifier's output on the data set's "
+                         "'background' clips (`c2r demos generate --background-per-task`) to uniform")
     tr.add_argument("--no-tensorboard", action="store_true")
     tr.add_argument("--restart", action="store_true", help="ignore an existing checkpoint at --out and overwrite it")
     tr.set_defaults(func=_train)

@@ -11,6 +11,10 @@ def register(sub) -> None:
     g.add_argument("--out", required=True, help="dataset root (labels.json, train.json, validation.json, videos/)")
     g.add_argument("--tasks", nargs="*", default=None, help="task ids (default: all)")
     g.add_argument("--per-task", type=int, default=20)
+    g.add_argument("--background-per-task", type=int, default=0,
+                   help="also this many unlabelled 'nothing happens' clips per empty-handed task scene (split "
+                        "'background': the hand moves beside the objects and touches none; for "
+                        "`c2r classifier train --background-weight`)")
     g.add_argument("--workers", type=int, default=2)
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--json", action="store_true", help="print the yield table as JSON")
@@ -26,7 +30,8 @@ def cmd_generate(args) -> int:
 
     tasks = [get_task(t).id for t in args.tasks] if args.tasks else task_ids()
     t0 = time.perf_counter()
-    stats = generate(args.out, tasks, DemoConfig(per_task=args.per_task, seed=args.seed, workers=args.workers),
+    stats = generate(args.out, tasks, DemoConfig(per_task=args.per_task, seed=args.seed, workers=args.workers,
+                                                 background_per_task=args.background_per_task),
                      progress=not args.json)
     elapsed = time.perf_counter() - t0
     kept = sum(stats[str(t)]["kept"] for t in tasks if str(t) in stats)
@@ -37,6 +42,9 @@ def cmd_generate(args) -> int:
             s = stats.get(str(t), {})
             print(f"{t:>4}  kept {s.get('kept', 0):>4} of {s.get('attempts', 0):>4} attempts "
                   f"(yield {s.get('yield', 0):.2f})  {get_task(t).template}")
+        for key, s in stats.items():
+            if key.startswith("background "):
+                print(f"{key}: kept {s['kept']} of {s['attempts']} attempts")
         print(f"{kept} demonstrations in {elapsed:.0f} s ({kept / max(elapsed, 1e-9):.2f} per s) -> {args.out}")
     short = [t for t in tasks if stats.get(str(t), {}).get("kept", 0) < args.per_task]
     if short:

@@ -79,9 +79,8 @@ def cmd_single(args) -> int:
     ddpg_set, refine_set = split_overrides(args.set)
     if refine_set and not args.refine:
         raise ValueError("refine.* settings need --refine")
-    transform = args.reward_transform or ("log" if args.refine else "prob")
     cfg = SingleTaskConfig(
-        task=task, reward=args.reward, classifier=args.classifier, reward_transform=transform,
+        task=task, reward=args.reward, classifier=args.classifier, reward_transform=args.reward_transform,
         refine=RefineConfig(**refine_set) if args.refine else None, robot_look=args.robot_look,
         episodes=args.episodes, seed=args.seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
         checkpoint_every=args.eval_every, workers=args.workers, use_cem=not args.no_cem, goal_only=args.goal_only,

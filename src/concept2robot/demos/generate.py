@@ -35,6 +35,7 @@ class DemoConfig:
     workers: int = 1
     max_attempts_factor: int = 4  # give up on a task after per_task * factor attempts
     fps: float = 12.0
+    background_per_task: int = 0  # unlabelled "nothing happens" clips per task scene (background_tasks)
 
 
 MESH_PROBABILITY = 0.25  # a movable box becomes one of pybullet_data's random_urdfs meshes this often
@@ -144,11 +145,32 @@ def _worker_init() -> None:
     _STATE["world"].hide_robot()
 
 
-def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=None):
+BACKGROUND_BASE = 1000  # background clip ids: (BACKGROUND_BASE + task) * ID_STRIDE + attempt
+BACKGROUND_SHIFT = (0.12, 0.22)  # m: how far sideways a background clip moves the hand's whole motion
+BACKGROUND_STILL = 0.01  # m: no object may move more than this in a background clip
+
+
+def background_motion(keys, start: np.ndarray, rng: np.random.Generator):
+    """Where the hand goes in a background clip: the task's key poses shifted sideways (same motion,
+    missing the objects), or half the time a sweep through two random points near the scene."""
+    angle = rng.uniform(0, 2 * np.pi)
+    shift = rng.uniform(*BACKGROUND_SHIFT) * np.array([np.cos(angle), np.sin(angle), 0.0])
+    if rng.random() < 0.5:
+        return start + shift, [replace(k, pos=np.asarray(k.pos, float) + shift) for k in keys]
+    from ..tasks.spec import KeyPose
+
+    points = start + shift + rng.uniform([-0.15, -0.2, -0.08], [0.15, 0.2, 0.1], (2, 3))
+    points[:, 2] = np.maximum(points[:, 2], start[2] - 0.05)
+    t1, t2 = sorted(rng.uniform(0.25, 0.85, 2))
+    return start + shift, [KeyPose(float(t1), points[0], 0.0), KeyPose(float(max(t2, t1 + 0.1)), points[1], 0.0)]
+
+
+def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=None, background: bool = False):
     """Perform one randomised attempt: (record, scene, randomised spec, placeholder words).
 
     ``render_every=0`` films only the first and last frame (yield measurements, diagnosis); the
     physics does not depend on it. ``base`` replaces the registered spec (to try a changed script).
+    ``background``: the hand holds nothing and moves beside the objects (:func:`background_motion`).
     """
     from ..sim.executor import Executor
     from ..sim.world import CameraConfig
@@ -161,7 +183,7 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
     if "world" not in _STATE:
         _worker_init()
     world = _STATE["world"]
-    rng = np.random.default_rng([seed, task_id, index, 31])
+    rng = np.random.default_rng([seed, task_id, index, 31 if not background else 37])
     base = base if base is not None else get_task(task_id)
     spec, words = _randomise_objects(base, rng)
     cam = CameraConfig()
@@ -176,11 +198,14 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
     try:
         inst = TaskInstance(spec, world)
         poses, start, held, joints = inst.reset_objects(int(rng.integers(2**31)))
-        hand.place(start, hold=held)
-        hand.set_opening(spec.start.opening)
         scene = Scene(spec.id, index, poses, dict(world.object_specs), start, spec.start.opening, held, joints)
         model = TrajectoryModel()
         keys = _time_warp(spec.demo_script(scene), float(rng.uniform(*TIME_WARP)), spec.demo.timing, model.steps)
+        if background:
+            start, keys = background_motion(keys, start, rng)
+            held = None
+        hand.place(start, hold=held)
+        hand.set_opening(spec.start.opening)
         path = script_path(keys, start, spec.start.opening, model.steps)
         executor = Executor(world, model, render_every=render_every, actor=hand)
         record = executor.run_path(path, None, spec.id, index, spec.object_names, spec.graspable,
@@ -199,12 +224,37 @@ def attempt(task_id: int, index: int, seed: int) -> dict:
             "frames": record.frames if ok else None, "reason": record.failure_reason}
 
 
+def attempt_background(task_id: int, index: int, seed: int) -> dict:
+    """One background attempt in a task's scene: kept when the hand moved but touched nothing and no
+    object moved (outlier exposure for the classifier: clips that show none of its classes)."""
+    record, scene, spec, _ = perform(task_id, index, seed, background=True)
+    still = all(np.linalg.norm(record.positions(n) - record.positions(n)[0], axis=1).max() < BACKGROUND_STILL
+                for n in spec.object_names)
+    untouched = not record.contact[1:].any()
+    hand_moved = np.linalg.norm(record.ee_positions - record.ee_positions[0], axis=1).max() > 0.08
+    ok = (not record.failed) and still and untouched and hand_moved
+    return {"task": task_id, "index": index, "success": ok, "placeholders": [],
+            "frames": record.frames if ok else None, "reason": record.failure_reason}
+
+
+def background_tasks(tasks: list[int]) -> list[int]:
+    """The tasks whose scenes can host a background clip: those that do not start holding an object
+    (a held object would fall when the hand holds nothing)."""
+    from ..tasks.registry import get_task
+
+    return [t for t in tasks if not get_task(t).start.hold]
+
+
 def _attempt_job(args):
+    if len(args) == 4 and args[3] == "background":
+        return attempt_background(*args[:3])
     return attempt(*args)
 
 
 def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progress: bool = True) -> dict:
-    """Write ``config.per_task`` kept demonstrations per task into ``out``; returns the yield table."""
+    """Write ``config.per_task`` kept demonstrations per task into ``out`` (and
+    ``config.background_per_task`` background clips per task that starts empty-handed, in the
+    "background" split); returns the yield table (background rows keyed "background ID")."""
     import multiprocessing as mp
 
     from tqdm import tqdm
@@ -216,41 +266,48 @@ def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progr
     writer = SthSthWriter(out, fps=config.fps)
     yield_path = out / "yield.json"
     stats = json.loads(yield_path.read_text()) if yield_path.exists() else {}
-    done: dict[int, list[int]] = {t: [] for t in tasks}
-    for split in ("train", "validation"):
+    bg_tasks = background_tasks(tasks) if config.background_per_task else []
+    done: dict[int, list[int]] = {t: [] for t in tasks + [BACKGROUND_BASE + t for t in bg_tasks]}
+    for split in ("train", "validation", "background"):
         for e in writer.entries(split):
             vid = int(e["id"])
             if vid // ID_STRIDE in done:
                 done[vid // ID_STRIDE].append(vid % ID_STRIDE)
-    total = config.per_task * len(tasks)
-    bar = tqdm(total=total, initial=sum(min(len(v), config.per_task) for v in done.values()), unit="demo",
+    wanted = {t: config.per_task for t in tasks} | {BACKGROUND_BASE + t: config.background_per_task for t in bg_tasks}
+    total = sum(wanted.values())
+    bar = tqdm(total=total, initial=sum(min(len(v), wanted[k]) for k, v in done.items()), unit="demo",
                desc="demos", disable=not progress)
     pool = None
     if config.workers > 1:
         pool = mp.get_context("spawn").Pool(config.workers, initializer=_worker_init)
     try:
-        for task_id in tasks:
+        for key, want in wanted.items():
+            background = key >= BACKGROUND_BASE
+            task_id = key - BACKGROUND_BASE if background else key
             spec = get_task(task_id)
-            kept = len(done[task_id])
-            next_index = max(done[task_id], default=-1) + 1
-            st = stats.setdefault(str(task_id), {"attempts": 0, "kept": 0})
-            limit = config.per_task * config.max_attempts_factor
-            while kept < config.per_task and next_index < limit:
+            kept = len(done[key])
+            next_index = max(done[key], default=-1) + 1
+            st = stats.setdefault(f"background {task_id}" if background else str(task_id), {"attempts": 0, "kept": 0})
+            limit = want * config.max_attempts_factor
+            while kept < want and next_index < limit:
                 wave = list(range(next_index, min(limit, next_index + max(2, 2 * config.workers))))
-                jobs = [(task_id, i, config.seed) for i in wave]
+                jobs = [(task_id, i, config.seed) + (("background",) if background else ()) for i in wave]
                 results = pool.map(_attempt_job, jobs) if pool else [_attempt_job(j) for j in jobs]
                 for res in results:  # in attempt order: the kept set does not depend on workers
                     next_index = res["index"] + 1
                     st["attempts"] += 1
                     if not res["success"]:
                         continue
-                    split = "validation" if kept % VALIDATION_EVERY == VALIDATION_EVERY - 1 else "train"
-                    writer.add(res["frames"], spec.template, res["placeholders"], split=split,
-                               video_id=task_id * ID_STRIDE + res["index"])
+                    if background:
+                        writer.add(res["frames"], None, split="background", video_id=key * ID_STRIDE + res["index"])
+                    else:
+                        split = "validation" if kept % VALIDATION_EVERY == VALIDATION_EVERY - 1 else "train"
+                        writer.add(res["frames"], spec.template, res["placeholders"], split=split,
+                                   video_id=task_id * ID_STRIDE + res["index"])
                     kept += 1
                     st["kept"] += 1
                     bar.update(1)
-                    if kept >= config.per_task:
+                    if kept >= want:
                         break
                 st["yield"] = st["kept"] / max(1, st["attempts"])
                 yield_path.write_text(json.dumps(stats, indent=1))

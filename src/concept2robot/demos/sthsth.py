@@ -73,7 +73,9 @@ LABELS_RESOURCE = "data/something-something-v2-labels.json"
 NUM_CLASSES = 174
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
-SPLITS = {"train": "train", "validation": "validation", "val": "validation", "test": "test"}
+SPLITS = {"train": "train", "validation": "validation", "val": "validation", "test": "test", "background": "background"}
+# "background": unlabelled clips that show none of the classes (entries hold only an id, as in the
+# Sth-Sth test split); the classifier's outlier-exposure term trains on them (rewards.training)
 
 
 # --------------------------------------------------------------------------------------------
@@ -454,7 +456,7 @@ class SthSthWriter:
         self._dirty: set[str] = set()
         self._pending = 0
         ids: list[int] = []
-        for split in ("train", "validation"):
+        for split in ("train", "validation", "background"):
             try:
                 path = find_split_file(self.root, split)
                 with open(path, encoding="utf-8") as fh:
@@ -480,12 +482,14 @@ class SthSthWriter:
             1
             for s in splits
             for e in self._entries.get(s, [])
-            if cid is None or self.labels.id_of(e["template"]) == cid
+            if cid is None or ("template" in e and self.labels.id_of(e["template"]) == cid)
         )
 
     def counts_by_class(self, split: str = "train") -> dict[int, int]:
         out: dict[int, int] = {}
         for e in self._entries.get(SPLITS.get(split, split), []):
+            if "template" not in e:  # background
+                continue
             cid = self.labels.id_of(e["template"])
             out[cid] = out.get(cid, 0) + 1
         return out
@@ -500,18 +504,23 @@ class SthSthWriter:
     def add(
         self,
         frames: np.ndarray,
-        template: str | int,
+        template: str | int | None,
         placeholders: Sequence[str] | None = None,
         split: str = "train",
         video_id: str | int | None = None,
     ) -> str:
-        """Write one sample (video + split entry); ``template`` is a template in any spelling or a class id.
+        """Write one sample (video + split entry); ``template`` is a template in any spelling or a class id,
+        or None for an unlabelled clip of the "background" split.
 
         Returns the sample's id.
         """
         split = SPLITS.get(split, split)
-        if split not in ("train", "validation"):
-            raise ValueError(f"split must be 'train' or 'validation', got {split!r}")
+        if split not in ("train", "validation", "background"):
+            raise ValueError(f"split must be 'train', 'validation' or 'background', got {split!r}")
+        if (template is None) != (split == "background"):
+            raise ValueError("background clips have no template, and every train / validation clip has one")
+        if template is None:
+            return self._write(frames, split, video_id, {})
         cid = self.labels.resolve(template)
         canonical = self.labels.template(cid)
         given = template if isinstance(template, str) and not template.strip().isdigit() else canonical
@@ -519,6 +528,9 @@ class SthSthWriter:
         if normalize_template(bracketed) != normalize_template(canonical):
             raise ValueError(f"template {template!r} does not match class {cid} {canonical!r}")
         label, placeholders = fill_template(bracketed, placeholders)
+        return self._write(frames, split, video_id, {"label": label, "template": bracketed, "placeholders": placeholders})
+
+    def _write(self, frames: np.ndarray, split: str, video_id: str | int | None, fields: dict) -> str:
         if video_id is None:
             vid = str(self._next_id)
         else:
@@ -526,7 +538,7 @@ class SthSthWriter:
             if vid in self._known:
                 raise ValueError(f"sample id {vid} already exists in {self.root}")
         write_video(self.video_path(vid), frames, fps=self.fps)
-        self._entries[split].append({"id": vid, "label": label, "template": bracketed, "placeholders": placeholders})
+        self._entries[split].append({"id": vid, **fields})
         self._known.add(vid)
         if vid.isdigit():
             self._next_id = max(self._next_id, int(vid) + 1)
@@ -557,7 +569,8 @@ class SthSthWriter:
 # reader
 # --------------------------------------------------------------------------------------------
 class SthSthDataset(torch.utils.data.Dataset):
-    """Clips and class indices (0..173) from a dataset in the Sth-Sth v2 layout.
+    """Clips and class indices (0..173) from a dataset in the Sth-Sth v2 layout (-1 for every clip of
+    the unlabelled "background" split).
 
     Samples whose video is missing are dropped when the dataset is built; videos that fail to
     decode are skipped when first read (``__getitem__`` returns ``None``, :func:`collate_clips`
@@ -606,10 +619,13 @@ class SthSthDataset(torch.utils.data.Dataset):
         self.samples: list[tuple[str, Path, int]] = []
         missing: list[str] = []
         for e in entries:
-            if "template" not in e:
+            if self.split == "background":  # unlabelled: target -1 (see rewards.training, outlier exposure)
+                cid = -1
+            elif "template" not in e:
                 raise ValueError(f"{split_file}: entry {e.get('id')} has no template (an unlabelled test split?)")
-            cid = self.labels.id_of(e["template"])
-            if keep is not None and cid not in keep:
+            else:
+                cid = self.labels.id_of(e["template"])
+            if keep is not None and cid >= 0 and cid not in keep:
                 continue
             path = self.video_dir / f"{e['id']}{self.video_ext}"
             if check_files and not path.is_file():
@@ -759,11 +775,13 @@ def write_synthetic_sthsth(
     height: int = 120,
     width: int = 160,
     seed: int = 0,
+    background: int = 0,
 ) -> SthSthWriter:
     """A tiny, easy data set of moving squares in the Sth-Sth layout (real label ids and templates).
 
     Only motions a square can show are supported (left/right, up/down, towards/away from the
     camera); it exists so tests and smoke runs exercise the real file formats end to end.
+    ``background``: that many unlabelled clips of squares that stay still ("background" split).
     """
     rng = np.random.default_rng(seed)
     labels = load_labels()
@@ -776,4 +794,6 @@ def write_synthetic_sthsth(
                     n_slots = len(re.findall(r"\[", bracket_template(template)))
                     names = [f"{c} square" for c in ("red", "blue", "green")[:n_slots]]
                     writer.add(clip, template, names, split=split)
+        for _ in range(background):
+            writer.add(_synthetic_clip((0.0, 0.0, 0.0), frames, height, width, rng), None, split="background")
     return writer

@@ -38,7 +38,8 @@ class SingleTaskConfig:
     task: int = 93
     reward: str = "video"  # "video", "image" or "success"
     classifier: str | None = None  # checkpoint for the video / image reward
-    reward_transform: str = "prob"  # "prob", "sigmoid" (the reference's sigmoid(174 p - 2)) or "log"
+    reward_transform: str | None = None  # "prob", "sigmoid" (the reference's sigmoid(174 p - 2)) or "log";
+    # None: "log" with refinement (the refined classifier is confident either way), else "prob"
     episodes: int = 2000
     seed: int = 0
     rollout_batch: int = 8
@@ -58,6 +59,10 @@ class SingleTaskConfig:
     refine: RefineConfig | None = None  # robot-domain negatives for the video classifier (off: None)
     robot_look: str = "robot"  # "hand": every frame (policy image and reward video) shows the
     # demonstrator's hand in the robot's place (sim.world.SimConfig.robot_look)
+
+    def __post_init__(self) -> None:
+        if self.reward_transform is None:  # resolved here, so the saved config says what was used
+            self.reward_transform = "log" if self.refine is not None else "prob"
 
     def to_dict(self) -> dict:
         d = asdict(self)

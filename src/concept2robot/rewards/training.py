@@ -207,6 +207,18 @@ def _run_eval(model: nn.Module, loader, device) -> dict:
     return {"loss": losses / n, "top1": top1 / n, "top5": top5 / n, "clips": n, "true": trues, "pred": preds}
 
 
+def _cycle(loader):
+    """Batches of ``loader`` for ever (reshuffled each pass); skipped (None) batches are dropped."""
+    while True:
+        empty = True
+        for batch in loader:
+            if batch is not None:
+                empty = False
+                yield batch
+        if empty:
+            raise RuntimeError("every background video failed to decode")
+
+
 def _loader(ds, batch_size: int, shuffle: bool, num_workers: int, seed: int | None, drop_last: bool = False):
     gen = torch.Generator().manual_seed(seed) if seed is not None else None
     return torch.utils.data.DataLoader(
@@ -249,6 +261,7 @@ def train_classifier(
     arch_kwargs: dict | None = None,
     label_smoothing: float = 0.0,
     num_threads: int | None = None,
+    background_weight: float = 0.0,
 ) -> dict:
     """Train a classifier on a Sth-Sth-layout data set; returns a summary (history, final metrics, paths).
 
@@ -259,6 +272,11 @@ def train_classifier(
     TensorBoard logs go to ``log_dir`` (default: next to the checkpoint, ``<name>_tb/``).
     ``num_threads`` sets torch's intra-op threads for the run (1 is much faster than 2 on a
     2-core machine that something else is also using).
+    ``background_weight`` > 0 adds outlier exposure (Hendrycks et al. 2019): every step also sees a
+    batch of the data set's unlabelled "background" clips (the hand moving, nothing happening) and
+    pays ``background_weight`` x the cross-entropy of its output to the uniform distribution. Why:
+    trained on its classes alone, the classifier gives a confident class to any motion, e.g. 0.8
+    "pushing left to right" for the robot's hand sweeping past a cube that never moves.
     """
     args = dict(locals())
     del args["num_threads"]
@@ -274,7 +292,7 @@ def train_classifier(
 def _train(
     data_dir, arch, out_ckpt, epochs, batch_size, lr, seed, device, optimizer, weight_decay, momentum, clip_len, size,
     short_side, num_workers, cache_dir, classes, video_dir, val_split, log_dir, tensorboard, progress, resume,
-    arch_kwargs, label_smoothing,
+    arch_kwargs, label_smoothing, background_weight,
 ) -> dict:
     from tqdm.auto import tqdm
 
@@ -302,7 +320,20 @@ def _train(
         if len(val_ds) == 0:
             val_ds = None
 
+    background_ds = None
+    if background_weight:
+        if not (background_weight > 0 and math.isfinite(background_weight)):
+            raise ValueError(f"background_weight must be a finite number >= 0, got {background_weight}")
+        if not _split_exists(data_dir, "background"):
+            raise ValueError(f"background_weight > 0 needs a 'background' split in {data_dir}: generate one with "
+                             "`c2r demos generate --background-per-task N`")
+        background_ds = SthSthDataset(data_dir, "background", train_augment=True, labels=labels, **ds_kw)
+        if len(background_ds) == 0:
+            raise ValueError(f"the 'background' split of {data_dir} has no videos")
+
     config = {
+        "background_weight": float(background_weight),
+        "background_clips": len(background_ds) if background_ds is not None else 0,
         "data_dir": str(data_dir), "epochs": int(epochs), "batch_size": int(batch_size), "lr": lr, "seed": int(seed),
         "optimizer": optimizer, "weight_decay": weight_decay, "momentum": momentum, "classes": train_ds.classes,
         "num_workers": int(num_workers), "label_smoothing": float(label_smoothing), "train_clips": len(train_ds),
@@ -325,6 +356,9 @@ def _train(
             raise CheckpointMismatchError(out_ckpt, "arch_kwargs", dict(ck.get("arch_kwargs") or {}), arch_kwargs)
         if ck.get("config", {}).get("optimizer") != optimizer:
             raise CheckpointMismatchError(out_ckpt, "optimizer", ck.get("config", {}).get("optimizer"), optimizer)
+        if float(ck.get("config", {}).get("background_weight", 0.0)) != float(background_weight):
+            raise CheckpointMismatchError(out_ckpt, "background_weight", ck.get("config", {}).get("background_weight", 0.0),
+                                          background_weight, "choose another --out")
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["optimizer"])
         sched.load_state_dict(ck["scheduler"])
@@ -344,6 +378,8 @@ def _train(
             torch.manual_seed(es)
             model.train()
             loader = _loader(train_ds, batch_size, True, num_workers, es, drop_last)
+            background = _cycle(_loader(background_ds, batch_size, True, num_workers, es + 1, drop_last=False)) \
+                if background_ds is not None else None
             bar = tqdm(loader, desc=f"{arch} epoch {epoch + 1}/{epochs}", unit="batch", disable=not progress, dynamic_ncols=True)
             loss_sum, correct, seen = 0.0, 0, 0
             t_epoch = time.perf_counter()
@@ -351,8 +387,15 @@ def _train(
                 if batch is None:
                     continue
                 x, y = batch[0].to(dev, non_blocking=True), batch[1].to(dev)
-                logits = model(x.float())
+                bg = next(background) if background is not None else None
+                if bg is not None:  # one pass over both: the batch-norm statistics see background too
+                    both = model(torch.cat([x, bg[0].to(dev, non_blocking=True)]).float())
+                    logits, bg_logits = both[: len(y)], both[len(y):]
+                else:
+                    logits = model(x.float())
                 loss = F.cross_entropy(logits, y, label_smoothing=label_smoothing)
+                if bg is not None:
+                    loss = loss + background_weight * -F.log_softmax(bg_logits, dim=1).mean(1).mean()
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()

@@ -24,8 +24,9 @@ from concept2robot.rewards.reward import roc_auc
 TABLE1_AND_FIRST20 = [40, 42, 86, 87, 93, 94, 104, 105, 41, 43, 44, 45, 100, 55, 56, 69, 160, 47, 27, 16]
 
 
-def robot_episodes(task: int, n: int, seed0: int, noise: float, kind: str):
-    """Robot episodes (50 frames) of the oracle, the oracle + Gaussian noise, or random actions."""
+def robot_episodes(task: int, n: int, seed0: int, noise: float, kind: str, robot_look: str = "robot"):
+    """Robot episodes (50 frames) of the oracle, the oracle + Gaussian noise, or random actions
+    (``robot_look="hand"``: filmed with the robot painted as the demonstrator)."""
     from concept2robot.envs.pool import EpisodePool, Job
     from concept2robot.tasks.registry import get_task
     from concept2robot.tasks.runtime import TaskInstance
@@ -45,7 +46,7 @@ def robot_episodes(task: int, n: int, seed0: int, noise: float, kind: str):
         inst.world.close()
     else:
         jobs = [Job(task, s, kind) for s in range(seed0, seed0 + n)]
-    with EpisodePool(workers=2, render_every=1) as pool:
+    with EpisodePool(workers=2, render_every=1, robot_look=robot_look) as pool:
         return pool.run(jobs)
 
 
@@ -57,6 +58,8 @@ def main() -> None:
     ap.add_argument("--per-task", type=int, default=40)
     ap.add_argument("--epochs", type=int, default=15)
     ap.add_argument("--robot-episodes", type=int, default=10)
+    ap.add_argument("--robot-look", choices=["robot", "hand"], default="robot",
+                    help="film the robot's episodes as the robot or painted as the demonstrator")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "classifier.json"))
     args = ap.parse_args()
 
@@ -81,9 +84,9 @@ def main() -> None:
     per_task, robot_correct, robot_total, fidelity = {}, 0, 0, {}
     score_time, scored = 0.0, 0
     for task in args.tasks:
-        oracle = robot_episodes(task, args.robot_episodes, 2000, 0.0, "oracle")
-        perturbed = robot_episodes(task, args.robot_episodes, 3000, 0.5, "perturbed")
-        rand = robot_episodes(task, args.robot_episodes, 4000, 0.0, "random")
+        oracle = robot_episodes(task, args.robot_episodes, 2000, 0.0, "oracle", args.robot_look)
+        perturbed = robot_episodes(task, args.robot_episodes, 3000, 0.5, "perturbed", args.robot_look)
+        rand = robot_episodes(task, args.robot_episodes, 4000, 0.0, "random", args.robot_look)
         episodes = [r for r in oracle + perturbed + rand if not r.record.failed]
         t0 = time.perf_counter()
         probs = reward.probabilities([r.record.frames for r in episodes])
@@ -108,6 +111,7 @@ def main() -> None:
             f"--{k.replace('_', '-')} {v if not isinstance(v, list) else ' '.join(map(str, v))}" for k, v in vars(args).items()
             if k != "out"),
         "date": time.strftime("%Y-%m-%d"),
+        "ckpt": args.ckpt, "robot_look": args.robot_look,
         "heldout_top1": heldout["top1"], "heldout_top5": heldout["top5"], "heldout_clips": heldout["clips"],
         "robot_top1": robot_correct / max(1, robot_total),
         "fidelity_auc": {str(k): v for k, v in fidelity.items()},

@@ -107,7 +107,8 @@ def single_section(s: dict) -> list[str]:
              "--refine`; `_dann` adds hand-vs-robot feature alignment and no negatives, `_fast` refines twice as often on "
              "the newest 150 episodes; own-episode AUC then uses the final refined classifier). A `_hand` suffix: "
              "the robot painted as the demonstrator in every frame (`--robot-look hand`); `_h5`: 5 critic heads, "
-             "pessimism 2; `_no_cem`: CEM off (`--no-cem`). Paper: the single-task experts of Table I. "
+             "pessimism 2; `_no_cem`: CEM off (`--no-cem`); `_bg`: the classifier trained with outlier exposure on "
+             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`. Paper: the single-task experts of Table I. "
              "CPU hours = wall time x 2 cores. *Own-episode AUC*: how well the reward ranked the learner's own "
              "training episodes that met the predicate above those that did not (seed 0; in brackets, how many of "
              "its training episodes succeeded): 0.5 means the reward could not tell them apart. *Reference "
@@ -139,11 +140,42 @@ def single_section(s: dict) -> list[str]:
                 auc = f"- ({own['train_successes']})"
             lines.append(f"| {task} | {kind} | {fmt(e['success'])}{per} | {ref} | {fmt(e['best_success'])} | {paper} | "
                          f"{e['episodes']} | {e['cpu_hours']:.2f} | {auc} | {curve} |")
+    table1 = [str(t) for t in PAPER_SINGLE_TASK]
+    complete = [k for k in s.get(table1[0], {}) if all(k in s.get(t, {}) for t in table1)]
+    if complete:
+        lines += ["", "Mean final success over the 8 Table I tasks, for every configuration run on all 8 "
+                      "(own predicate / the reference implementation's predicate):", ""]
+        for k in complete:
+            own = [s[t][k]["success"] for t in table1]
+            ref = [s[t][k].get("reference_success") for t in table1]
+            ref_text = fmt(sum(ref) / len(ref)) if all(r is not None for r in ref) else "-"
+            lines.append(f"- `{k}`: {fmt(sum(own) / len(own))} / {ref_text}")
     if video:
         lines += ["", f"Video reward, mean final success over the {len(video)} Table I tasks measured: "
                       f"{fmt(sum(video) / len(video))} (paper's experts on all 8: 0.745)"
                       + (f"; by the reference's predicate: {fmt(sum(video_ref) / len(video_ref))} over {len(video_ref)}."
                          if video_ref else ".")]
+    return lines + [""]
+
+
+def classifier_variants_section(variants: dict[str, dict]) -> list[str]:
+    """One row per classifier_*.json: another classifier, or the robot filmed with another look."""
+    tasks = [40, 42, 86, 87, 93, 94, 104, 105]
+    lines = ["#### Classifier variants on the Table I tasks (`benchmarks/results/classifier_*.json`)", "",
+             "Reward fidelity (ROC AUC of the video reward, successful vs failed robot episodes: oracle, perturbed "
+             "oracle, random) per task. `cls20v2`: the 20-task classifier retrained after 93/94's start changed; "
+             "`cls20bg`: the same data plus 200 background clips, with outlier exposure (`--background-weight 0.5`). "
+             "Look: how the robot's episodes were filmed. Robot top-1: the oracle's videos classified right, over the 8 "
+             "tasks (classifier.json: over its 20). These episodes are the oracle's and its perturbations: "
+             "every row separates them well, yet policies found motions that fool each classifier (the "
+             "own-episode AUC of the stage-1 table is the telling figure). Commands: " + "; ".join(
+                 f"`{v['command']}`" for k, v in variants.items() if k != "classifier.json"), "",
+             "| file | classifier | look | held-out top-1 | robot top-1 | " + " | ".join(f"AUC {t}" for t in tasks) + " |",
+             "|---|---|---|---|---|" + "---|" * len(tasks)]
+    for name, v in variants.items():
+        auc = v.get("fidelity_auc", {})
+        lines.append(f"| {name} | `{v.get('ckpt', '-')}` | {v.get('robot_look', 'robot')} | {fmt(v['heldout_top1'])} | "
+                     f"{fmt(v['robot_top1'])} | " + " | ".join(fmt(auc.get(str(t))) for t in tasks) + " |")
     return lines + [""]
 
 
@@ -164,6 +196,11 @@ def main() -> None:
         data = load(name)
         if data:
             parts += fn(data)
+        if name == "classifier.json":
+            variants = {f.name: json.loads(f.read_text()) for f in sorted(RESULTS.glob("classifier_*.json"))}
+            if variants:
+                variants = {"classifier.json": data, **variants}
+                parts += classifier_variants_section(variants)
     readme = ROOT / "README.md"
     text = readme.read_text()
     start, end = "<!-- figures -->", "<!-- /figures -->"

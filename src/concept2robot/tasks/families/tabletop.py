@@ -157,19 +157,20 @@ def put_relative(task_id: int, template: str, sign: int, partner: int) -> TaskSp
         return [KeyPose(0.38, above, 0.0), KeyPose(0.55, spot, 0.0), KeyPose(0.63, spot, 1.0),
                 KeyPose(0.78, spot + [0, 0, 0.1], 1.0)]
 
-    def success(r, s: Scene) -> bool:
+    def beyond(r, s: Scene) -> float:
+        """How far the block's final footprint clears the box's far (sign +1) / near face along x."""
         a, b = r.positions("block")[-1], r.positions("reference")[-1]
         ha, hb = s.half("block"), s.half("reference")
-        beyond = (b[0] - hb[0]) - (a[0] + ha[0]) if sign > 0 else (a[0] - ha[0]) - (b[0] + hb[0])
-        lateral = abs(a[1] - b[1]) < ha[1] + hb[1]
-        return (not P.held_at_end(r, "block") and beyond > 0.0 and lateral
+        return (b[0] - hb[0]) - (a[0] + ha[0]) if sign > 0 else (a[0] - ha[0]) - (b[0] + hb[0])
+
+    def success(r, s: Scene) -> bool:
+        a, b = r.positions("block")[-1], r.positions("reference")[-1]
+        lateral = abs(a[1] - b[1]) < s.half("block")[1] + s.half("reference")[1]
+        return (not P.held_at_end(r, "block") and beyond(r, s) > 0.0 and lateral
                 and P.resting(r, "block", rest_z(s, "block")) and np.linalg.norm(P.displacement(r, "reference")) < 0.03)
 
     def reference_success(r, s: Scene) -> bool:
-        a, b = r.positions("block")[-1], r.positions("reference")[-1]
-        ha, hb = s.half("block"), s.half("reference")
-        beyond = (b[0] - hb[0]) - (a[0] + ha[0]) if sign > 0 else (a[0] - ha[0]) - (b[0] + hb[0])
-        return beyond > 0.0 and P.resting(r, "block", rest_z(s, "block"))
+        return beyond(r, s) > 0.0 and P.resting(r, "block", rest_z(s, "block"))
 
     where = "beyond the far face (from the camera)" if sign > 0 else "beyond the near face"
     return TaskSpec(

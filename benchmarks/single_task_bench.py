@@ -55,7 +55,8 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=150)
     ap.add_argument("--eval-every", type=int, default=200)
     ap.add_argument("--eval-episodes", type=int, default=20)
-    ap.add_argument("--classifier", default="runs/cls20/compact.pt")
+    ap.add_argument("--classifier", nargs="+", default=["runs/cls20/compact.pt"],
+                    help="one checkpoint, or several for an ensemble reward (geometric mean; use with --tag)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
@@ -69,7 +70,7 @@ def main() -> None:
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "single_task.json"))
     args = ap.parse_args()
 
-    from concept2robot.commands.train import parse_overrides, split_overrides
+    from concept2robot.commands.train import classifier_arg, parse_overrides, split_overrides
     from concept2robot.learn.ddpg import DDPGConfig
     from concept2robot.learn.single_task import SingleTaskConfig, train_single
     from concept2robot.rewards.robot_negatives import RefineConfig
@@ -97,7 +98,7 @@ def main() -> None:
             references = dict(prev.get("reference_per_seed", {}))
             for seed in args.seeds:
                 cfg = SingleTaskConfig(
-                    task=task, reward=reward, classifier=args.classifier if reward != "success" else None,
+                    task=task, reward=reward, classifier=classifier_arg(args.classifier) if reward != "success" else None,
                     episodes=args.episodes, seed=seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                     checkpoint_every=args.eval_every, goal_only=kind == "goal_only", use_cem=kind != "no_cem" and not args.no_cem,
                     workers=args.workers, updates_per_episode=0.5, refine=refine, robot_look=args.robot_look,

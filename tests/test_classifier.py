@@ -13,6 +13,7 @@ from concept2robot.demos.sthsth import LabelSet, SthSthDataset, load_labels, wri
 from concept2robot.demos.video_io import read_video
 from concept2robot.rewards.classifiers import ARCHS, DEFAULT_CLIPS, make_classifier, make_video_classifier
 from concept2robot.rewards.reward import (
+    ClassifierEnsembleReward,
     ImageClassifierReward,
     RewardModel,
     SuccessReward,
@@ -200,6 +201,36 @@ def test_video_reward_prefers_the_matching_task(trained, data):
         reward.score([_record(videos[0][0], 174)])
 
 
+def test_ensemble_reward_combines_its_members_and_a_doubting_member_vetoes(trained, data, tmp_path):
+    ckpt, _ = trained
+    weak = tmp_path / "weak.pt"  # one epoch, another seed: a member that often disagrees
+    train_classifier(data, "compact", weak, epochs=1, tensorboard=False, **dict(FAST, seed=3))
+    videos = _validation_videos(data)
+    records = [_record(f, cid) for f, cid in videos] + [_record(videos[0][0], videos[0][1], failed=True)]
+    single = [VideoClassifierReward(c).score(records[:-1]) for c in (ckpt, weak)]
+    p = np.stack(single)
+    geo = make_reward("video", ckpt=[ckpt, weak])
+    assert isinstance(geo, ClassifierEnsembleReward) and isinstance(geo, RewardModel)
+    g = geo.score(records)
+    assert g[-1] == pytest.approx(-0.1)  # failed episodes are not scored
+    assert np.allclose(g[:-1], np.sqrt(p[0] * p[1]), atol=1e-5)
+    lo = make_reward("video", ckpt=[ckpt, weak], combine="min").score(records)[:-1]
+    mean = make_reward("video", ckpt=[ckpt, weak], combine="mean").score(records)[:-1]
+    assert np.allclose(lo, p.min(0), atol=1e-6) and np.allclose(mean, p.mean(0), atol=1e-6)
+    assert np.all(lo <= g[:-1] + 1e-6) and np.all(g[:-1] <= mean + 1e-6)
+    # where the members disagree most, the ensemble sits far below the confident member
+    i = int(np.argmax(np.abs(p[0] - p[1])))
+    assert abs(p[0, i] - p[1, i]) > 0.2 and g[i] < p[:, i].max() - 0.1
+    log = make_reward("video", ckpt=[ckpt, weak], transform="log").score(records[:3])
+    assert np.allclose(log, 1 + np.log10(np.maximum(g[:3], 1e-4)) / 4, atol=1e-4)
+    # one checkpoint in a list is the plain reward; none, or a bad combine, is refused clearly
+    assert type(make_reward("video", ckpt=[ckpt])) is VideoClassifierReward
+    with pytest.raises(ValueError, match="checkpoint"):
+        make_reward("video", ckpt=[])
+    with pytest.raises(ValueError, match="combine must be one of"):
+        make_reward("video", ckpt=[ckpt, weak], combine="max")
+
+
 def test_reward_throughput_at_batch_16(trained, data):
     ckpt, _ = trained
     reward = VideoClassifierReward(ckpt, batch_size=16)
@@ -329,7 +360,25 @@ def test_refined_stage1_run_resumes_with_its_classifier(trained, tmp_path, capsy
     bad = ["train", "single", "--task", "45", "--reward", "success", "--refine", "--episodes", "4",
            "--workers", "1", "--out", str(tmp_path / "bad")]
     assert cli.main(bad) == 2
-    assert "needs a video or image classifier reward" in capsys.readouterr().err
+    assert "needs one video or image classifier reward" in capsys.readouterr().err
+
+
+def test_stage1_run_with_an_ensemble_reward(trained, tmp_path, capsys):
+    from concept2robot.learn.replay import ReplayBuffer
+
+    ckpt, _ = trained
+    run = tmp_path / "run"
+    args = ["train", "single", "--task", "93", "--classifier", str(ckpt), str(ckpt), "--ensemble", "min",
+            "--warmup", "8", "--eval-every", "8", "--eval-episodes", "2", "--workers", "1", "--episodes", "8",
+            "--json", "--set", "batch_size=8"]
+    assert cli.main(args + ["--out", str(run)]) == 0
+    capsys.readouterr()
+    cfg = json.loads((run / "config.json").read_text())
+    assert cfg["classifier"] == [str(ckpt), str(ckpt)] and cfg["ensemble_combine"] == "min"
+    rewards = ReplayBuffer.load(run / "replay.npz").all().rewards
+    assert len(rewards) == 8 and np.all((rewards >= 0) & (rewards <= 1) | np.isclose(rewards, -0.1))
+    assert cli.main(args + ["--refine", "--out", str(tmp_path / "bad")]) == 2
+    assert "needs one video or image classifier reward" in capsys.readouterr().err
 
 
 def test_outlier_exposure_makes_background_clips_no_class(tmp_path):

@@ -10,7 +10,10 @@ def register(sub) -> None:
     s = tsub.add_parser("single", help="one task, contextual bandit with DDPG + CEM")
     s.add_argument("--task", required=True)
     s.add_argument("--reward", choices=["video", "image", "success"], default="video")
-    s.add_argument("--classifier", default=None, help="classifier checkpoint for the video / image reward")
+    s.add_argument("--classifier", nargs="+", default=None, metavar="CKPT",
+                   help="classifier checkpoint for the video / image reward; several: an ensemble (see --ensemble)")
+    s.add_argument("--ensemble", choices=["geomean", "min", "mean"], default="geomean",
+                   help="how several classifiers' task-class probabilities combine (a motion must fool all of them)")
     s.add_argument("--reward-transform", choices=["prob", "sigmoid", "log"], default=None,
                    help="how the class probability becomes the reward (default: prob; log with --refine)")
     s.add_argument("--refine", action="store_true",
@@ -69,6 +72,13 @@ def split_overrides(pairs: list[str]) -> tuple[dict, dict]:
     return ddpg, refine
 
 
+def classifier_arg(paths: list[str] | None) -> str | list[str] | None:
+    """``--classifier`` values as the config holds them: one path, or a list for an ensemble."""
+    if not paths:
+        return None
+    return paths[0] if len(paths) == 1 else list(paths)
+
+
 def cmd_single(args) -> int:
     from ..learn.ddpg import DDPGConfig
     from ..learn.single_task import SingleTaskConfig, train_single
@@ -80,7 +90,8 @@ def cmd_single(args) -> int:
     if refine_set and not args.refine:
         raise ValueError("refine.* settings need --refine")
     cfg = SingleTaskConfig(
-        task=task, reward=args.reward, classifier=args.classifier, reward_transform=args.reward_transform,
+        task=task, reward=args.reward, classifier=classifier_arg(args.classifier), ensemble_combine=args.ensemble,
+        reward_transform=args.reward_transform,
         refine=RefineConfig(**refine_set) if args.refine else None, robot_look=args.robot_look,
         episodes=args.episodes, seed=args.seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
         checkpoint_every=args.eval_every, workers=args.workers, use_cem=not args.no_cem, goal_only=args.goal_only,

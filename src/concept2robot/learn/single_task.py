@@ -37,7 +37,9 @@ EVAL_SEED_BASE = 1_000_000  # evaluation scenes never overlap training scenes
 class SingleTaskConfig:
     task: int = 93
     reward: str = "video"  # "video", "image" or "success"
-    classifier: str | None = None  # checkpoint for the video / image reward
+    classifier: str | list[str] | None = None  # checkpoint for the video / image reward; a list of 2+:
+    # an ensemble whose task-class probabilities are combined by ``ensemble_combine``
+    ensemble_combine: str = "geomean"  # "geomean", "min" or "mean" (only with several classifiers)
     reward_transform: str | None = None  # "prob", "sigmoid" (the reference's sigmoid(174 p - 2)) or "log";
     # None: "log" with refinement (the refined classifier is confident either way), else "prob"
     episodes: int = 2000
@@ -96,6 +98,9 @@ def make_reward_model(cfg: SingleTaskConfig):
             raise ValueError(f"--reward {cfg.reward} needs --classifier CKPT (train one with `c2r classifier train`)")
         from ..rewards.reward import make_reward
 
+        if isinstance(cfg.classifier, (list, tuple)) and len(cfg.classifier) > 1:
+            return make_reward(cfg.reward, ckpt=cfg.classifier, transform=cfg.reward_transform,
+                               combine=cfg.ensemble_combine)
         return make_reward(cfg.reward, ckpt=cfg.classifier, transform=cfg.reward_transform)
     raise ValueError(f"unknown reward {cfg.reward!r}; use video, image or success")
 
@@ -194,8 +199,8 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
         from ..rewards.robot_negatives import ClassifierRefiner
 
         if not isinstance(reward_model, VideoClassifierReward):
-            raise ValueError("refine (robot-domain negatives) needs a video or image classifier reward, "
-                             f"not --reward {cfg.reward}")
+            raise ValueError("refine (robot-domain negatives) needs one video or image classifier reward, "
+                             f"not --reward {cfg.reward} with {cfg.classifier!r}")
         refiner = ClassifierRefiner(reward_model, cfg.refine, capacity=replay.capacity, seed=cfg.seed)
     state = {"episode": 0, "best_success": -1.0, "curve": [], "cpu_seconds": 0.0,
              "stage": "goal" if switch_at > 0 else "forces"}

@@ -8,6 +8,8 @@ The learner only ever sees ``RewardModel.score(records) -> (N,) float array``. T
   which rewards small gains over chance more steeply.
 * :class:`ImageClassifierReward`: the same from the first and last frame only (ablation H2).
 * :class:`SuccessReward`: the handcrafted baseline from a task's success predicate.
+* :class:`ClassifierEnsembleReward`: several classifiers' beliefs combined (geometric mean by
+  default): a motion must fool every member to score high.
 
 Failed episodes (left the table, arm collided: ``record.failed``) get ``failed_reward`` (-0.1 as
 in the reference) without being scored, so a crash can never look like success.
@@ -33,6 +35,8 @@ __all__ = [
     "VideoClassifierReward",
     "ImageClassifierReward",
     "SuccessReward",
+    "ClassifierEnsembleReward",
+    "ENSEMBLE_COMBINES",
     "make_reward",
     "REWARD_KINDS",
     "REWARD_TRANSFORMS",
@@ -40,6 +44,17 @@ __all__ = [
 
 FAILED_REWARD = -0.1
 REWARD_TRANSFORMS = ("prob", "sigmoid", "log")
+ENSEMBLE_COMBINES = ("geomean", "min", "mean")
+
+
+def transform_probability(p: np.ndarray, transform: str, num_classes: int) -> np.ndarray:
+    """The task class's probability p as a reward: "prob" p; "log" 1 + log10(p) / 4 (0 at p = 1e-4);
+    "sigmoid" the reference's sigmoid(num_classes p - 2)."""
+    if transform == "prob":
+        return p
+    if transform == "log":
+        return 1.0 + np.log10(np.maximum(p, 1e-4)) / 4.0
+    return 1.0 / (1.0 + np.exp(-(num_classes * p - 2.0)))
 
 
 @runtime_checkable
@@ -111,11 +126,7 @@ class VideoClassifierReward:
         return torch.softmax(self.model(clips.to(self.device)).float(), dim=1).cpu().numpy()
 
     def _transform(self, p: np.ndarray) -> np.ndarray:
-        if self.transform == "prob":
-            return p
-        if self.transform == "log":
-            return 1.0 + np.log10(np.maximum(p, 1e-4)) / 4.0
-        return 1.0 / (1.0 + np.exp(-(self.num_classes * p - 2.0)))
+        return transform_probability(p, self.transform, self.num_classes)
 
     def score_videos(self, frames: Sequence[np.ndarray], task_ids: Sequence[int]) -> np.ndarray:
         """Rewards for raw videos (no failure handling): one per (video, task id) pair."""
@@ -167,20 +178,87 @@ class SuccessReward:
         )
 
 
+class ClassifierEnsembleReward:
+    """Reward from several classifiers of one kind: their task-class probabilities combined, then
+    transformed as in :class:`VideoClassifierReward`.
+
+    Why: the learner searches for whatever a classifier scores high, and the motions that fool one
+    classifier (carrying the block the wrong way, lifting a pulled cube) are often scored low by
+    another trained on other demonstrations (measured on the final policies of tasks 42 and 87:
+    0.51 and 0.90 under one classifier, 0.05 and 0.06 under the other, the oracle 0.76-0.87 under
+    both). ``combine``: "geomean" (default; a member near zero vetoes), "min", or "mean".
+    """
+
+    def __init__(
+        self,
+        ckpts: Sequence[str | os.PathLike],
+        kind: str = "video",
+        combine: str = "geomean",
+        transform: str = "prob",
+        device: str | torch.device = "cpu",
+        batch_size: int = 16,
+        failed_reward: float = FAILED_REWARD,
+        labels: LabelSet | None = None,
+    ):
+        if len(ckpts) < 2:
+            raise ValueError(f"an ensemble needs at least 2 classifier checkpoints, got {len(ckpts)}")
+        if combine not in ENSEMBLE_COMBINES:
+            raise ValueError(f"combine must be one of {ENSEMBLE_COMBINES}, got {combine!r}")
+        if transform not in REWARD_TRANSFORMS:
+            raise ValueError(f"transform must be one of {REWARD_TRANSFORMS}, got {transform!r}")
+        cls = VideoClassifierReward if kind == "video" else ImageClassifierReward
+        labels = labels if labels is not None else load_labels()
+        self.members = [cls(c, transform="prob", device=device, batch_size=batch_size, labels=labels) for c in ckpts]
+        self.kind, self.combine, self.transform = kind, combine, transform
+        self.failed_reward = float(failed_reward)
+        self.num_classes = len(labels)
+
+    def combined_probability(self, probs: np.ndarray) -> np.ndarray:
+        """(M, N) member probabilities of each video's task class -> (N,) combined."""
+        if self.combine == "geomean":
+            return np.exp(np.log(np.maximum(probs, 1e-8)).mean(0))
+        return probs.min(0) if self.combine == "min" else probs.mean(0)
+
+    def member_scores(self, frames: Sequence[np.ndarray], task_ids: Sequence[int]) -> np.ndarray:
+        """(M, N) each member's probability of each video's task class."""
+        return np.stack([m.score_videos(frames, task_ids) for m in self.members])
+
+    def score_videos(self, frames: Sequence[np.ndarray], task_ids: Sequence[int]) -> np.ndarray:
+        """Rewards for raw videos (no failure handling): one per (video, task id) pair."""
+        if len(frames) == 0:
+            return np.zeros(0, dtype=np.float32)
+        p = self.combined_probability(self.member_scores(frames, task_ids))
+        return transform_probability(p, self.transform, self.num_classes).astype(np.float32)
+
+    def score(self, records: Sequence[EpisodeRecord]) -> np.ndarray:
+        """One reward per record; failed episodes get ``failed_reward`` and are not scored."""
+        rewards = np.full(len(records), self.failed_reward, dtype=np.float32)
+        ok = [i for i, r in enumerate(records) if not r.failed]
+        if ok:
+            rewards[ok] = self.score_videos([records[i].frames for i in ok], [records[i].task_id for i in ok])
+        return rewards
+
+
 REWARD_KINDS = ("video", "image", "success")
 
 
 def make_reward(
     kind: str,
     *,
-    ckpt: str | os.PathLike | None = None,
+    ckpt: str | os.PathLike | Sequence[str | os.PathLike] | None = None,
     predicate: Callable[[EpisodeRecord], bool] | None = None,
     **kwargs,
 ) -> RewardModel:
-    """Build a reward by kind: "video" / "image" need ``ckpt``, "success" needs ``predicate``."""
+    """Build a reward by kind: "video" / "image" need ``ckpt`` (a list of 2+ checkpoints: an
+    ensemble, see :class:`ClassifierEnsembleReward`), "success" needs ``predicate``."""
     if kind in ("video", "image"):
-        if ckpt is None:
+        if ckpt is None or (not isinstance(ckpt, (str, os.PathLike)) and len(ckpt) == 0):
             raise ValueError(f"a {kind} classifier reward needs a checkpoint (ckpt=...)")
+        if not isinstance(ckpt, (str, os.PathLike)):
+            if len(ckpt) > 1:
+                return ClassifierEnsembleReward(list(ckpt), kind=kind, **kwargs)
+            ckpt = ckpt[0]
+        kwargs.pop("combine", None)
         cls = VideoClassifierReward if kind == "video" else ImageClassifierReward
         return cls(ckpt, **kwargs)
     if kind == "success":

@@ -10,7 +10,7 @@ import multiprocessing as mp
 import time
 from pathlib import Path
 
-from concept2robot.demos.generate import _attempt_job, _worker_init
+from concept2robot.demos.generate import AttemptJob, _attempt_job, _worker_init
 from concept2robot.tasks.registry import task_ids
 
 
@@ -20,7 +20,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "demo_yield.json"))
     args = ap.parse_args()
-    jobs = [(t, i, 0) for t in task_ids() for i in range(args.attempts)]
+    jobs = [AttemptJob(t, i, 0) for t in task_ids() for i in range(args.attempts)]
     t0 = time.perf_counter()
     with mp.get_context("spawn").Pool(args.workers, initializer=_worker_init) as pool:
         results = pool.map(_attempt_job, jobs, chunksize=2)

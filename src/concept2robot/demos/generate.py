@@ -215,13 +215,16 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
         hand.remove()
 
 
+def _result(task_id: int, index: int, ok: bool, record, placeholders: list[str]) -> dict:
+    return {"task": task_id, "index": index, "success": ok, "placeholders": placeholders,
+            "frames": record.frames if ok else None, "reason": record.failure_reason}
+
+
 def attempt(task_id: int, index: int, seed: int) -> dict:
     """One randomised demonstration attempt; returns its frames when the task's predicate holds."""
     record, scene, spec, words = perform(task_id, index, seed)
     ok = (not record.failed) and bool(spec.success(record, scene))
-    placeholders = [words[n] for n in spec.placeholder_objects()]
-    return {"task": task_id, "index": index, "success": ok, "placeholders": placeholders,
-            "frames": record.frames if ok else None, "reason": record.failure_reason}
+    return _result(task_id, index, ok, record, [words[n] for n in spec.placeholder_objects()])
 
 
 def attempt_background(task_id: int, index: int, seed: int) -> dict:
@@ -232,9 +235,7 @@ def attempt_background(task_id: int, index: int, seed: int) -> dict:
                 for n in spec.object_names)
     untouched = not record.contact[1:].any()
     hand_moved = np.linalg.norm(record.ee_positions - record.ee_positions[0], axis=1).max() > 0.08
-    ok = (not record.failed) and still and untouched and hand_moved
-    return {"task": task_id, "index": index, "success": ok, "placeholders": [],
-            "frames": record.frames if ok else None, "reason": record.failure_reason}
+    return _result(task_id, index, (not record.failed) and still and untouched and hand_moved, record, [])
 
 
 def background_tasks(tasks: list[int]) -> list[int]:
@@ -245,10 +246,18 @@ def background_tasks(tasks: list[int]) -> list[int]:
     return [t for t in tasks if not get_task(t).start.hold]
 
 
-def _attempt_job(args):
-    if len(args) == 4 and args[3] == "background":
-        return attempt_background(*args[:3])
-    return attempt(*args)
+@dataclass(frozen=True)
+class AttemptJob:
+    """One attempt for the worker pool: a demonstration of ``task``, or a background clip in its scene."""
+
+    task: int
+    index: int
+    seed: int
+    background: bool = False
+
+
+def _attempt_job(job: AttemptJob) -> dict:
+    return (attempt_background if job.background else attempt)(job.task, job.index, job.seed)
 
 
 def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progress: bool = True) -> dict:
@@ -291,7 +300,7 @@ def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progr
             limit = want * config.max_attempts_factor
             while kept < want and next_index < limit:
                 wave = list(range(next_index, min(limit, next_index + max(2, 2 * config.workers))))
-                jobs = [(task_id, i, config.seed) + (("background",) if background else ()) for i in wave]
+                jobs = [AttemptJob(task_id, i, config.seed, background) for i in wave]
                 results = pool.map(_attempt_job, jobs) if pool else [_attempt_job(j) for j in jobs]
                 for res in results:  # in attempt order: the kept set does not depend on workers
                     next_index = res["index"] + 1

@@ -57,6 +57,15 @@ def transform_probability(p: np.ndarray, transform: str, num_classes: int) -> np
     return 1.0 / (1.0 + np.exp(-(num_classes * p - 2.0)))
 
 
+def score_unless_failed(records: Sequence[EpisodeRecord], score_videos: Callable, failed_reward: float) -> np.ndarray:
+    """``score_videos(frames, task_ids)`` for the records that did not fail; ``failed_reward`` for the rest."""
+    rewards = np.full(len(records), failed_reward, dtype=np.float32)
+    ok = [i for i, r in enumerate(records) if not r.failed]
+    if ok:
+        rewards[ok] = score_videos([records[i].frames for i in ok], [records[i].task_id for i in ok])
+    return rewards
+
+
 @runtime_checkable
 class RewardModel(Protocol):
     """Anything that scores a batch of episodes; one float per record."""
@@ -140,11 +149,7 @@ class VideoClassifierReward:
 
     def score(self, records: Sequence[EpisodeRecord]) -> np.ndarray:
         """One reward per record; failed episodes get ``failed_reward`` and are not scored."""
-        rewards = np.full(len(records), self.failed_reward, dtype=np.float32)
-        ok = [i for i, r in enumerate(records) if not r.failed]
-        if ok:
-            rewards[ok] = self.score_videos([records[i].frames for i in ok], [records[i].task_id for i in ok])
-        return rewards
+        return score_unless_failed(records, self.score_videos, self.failed_reward)
 
 
 class ImageClassifierReward(VideoClassifierReward):
@@ -232,11 +237,7 @@ class ClassifierEnsembleReward:
 
     def score(self, records: Sequence[EpisodeRecord]) -> np.ndarray:
         """One reward per record; failed episodes get ``failed_reward`` and are not scored."""
-        rewards = np.full(len(records), self.failed_reward, dtype=np.float32)
-        ok = [i for i, r in enumerate(records) if not r.failed]
-        if ok:
-            rewards[ok] = self.score_videos([records[i].frames for i in ok], [records[i].task_id for i in ok])
-        return rewards
+        return score_unless_failed(records, self.score_videos, self.failed_reward)
 
 
 REWARD_KINDS = ("video", "image", "success")

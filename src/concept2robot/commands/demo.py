@@ -1,10 +1,13 @@
 """`c2r demo`: the whole pipeline on a small preset (what `make demo` runs).
 
 1. environment throughput (a short `c2r bench env`);
-2. demonstration videos by the non-robot hand for task 45 (moving something up), its mirror 43
-   (down) and three nearby motions (41 / 44 away from / towards the camera, 16 holding);
-3. a compact video classifier trained on them (the learned reward);
-4. stage 1 on task 45 from that video reward alone (DDPG + CEM, a few hundred episodes);
+2. demonstration videos by the non-robot hand for task 93 (pushing something from left to right), its
+   mirror 94 and three nearby motions (100 pushing slightly, 55 poking, 86 pulling left to right),
+   plus unlabelled background clips (the hand moving past, touching nothing);
+3. a compact video classifier trained on them with outlier exposure (the learned reward);
+4. stage 1 on task 93 from that video reward alone (DDPG + CEM, a few hundred episodes), goal-only
+   and with the robot painted as the demonstrator: the configuration measured to learn the pushes
+   (README, Stage 1); ``--forces`` and ``--robot-look robot`` give the paper's full action and look;
 5. evaluation of the policy by the task's success predicate, and videos of the oracle and of
    the learned policy. Every step writes into --out and resumes if re-run.
 """
@@ -18,16 +21,21 @@ import time
 def register(sub) -> None:
     p = sub.add_parser("demo", help="the whole pipeline on a small preset (make demo)")
     p.add_argument("--out", default="runs/demo")
-    p.add_argument("--task", type=int, default=45)
-    p.add_argument("--partner", type=int, default=43)
-    p.add_argument("--others", type=int, nargs="*", default=[41, 44, 16],
+    p.add_argument("--task", type=int, default=93)
+    p.add_argument("--partner", type=int, default=94)
+    p.add_argument("--others", type=int, nargs="*", default=[100, 55, 86],
                    help="more classes for the classifier, so the reward must tell the task from nearby motions")
     p.add_argument("--demos-per-task", type=int, default=40)
+    p.add_argument("--background-per-task", type=int, default=25,
+                   help="unlabelled background clips per empty-handed task scene (outlier exposure; 0: none)")
+    p.add_argument("--background-weight", type=float, default=0.5)
     p.add_argument("--classifier-epochs", type=int, default=25)
-    p.add_argument("--episodes", type=int, default=450, help="stage-1 training episodes")
+    p.add_argument("--episodes", type=int, default=500, help="stage-1 training episodes")
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--robot-look", choices=["robot", "hand"], default="robot",
-                   help="hand: stage 1 sees the robot painted as the demonstrator (see README)")
+    p.add_argument("--robot-look", choices=["robot", "hand"], default="hand",
+                   help="hand (default): stage 1 sees the robot painted as the demonstrator (see README)")
+    p.add_argument("--forces", action="store_true",
+                   help="learn the per-step forces too (the paper's full action; default: goal only, H1)")
     p.set_defaults(func=cmd_demo)
 
 
@@ -54,12 +62,14 @@ def cmd_demo(args) -> int:
     print("2/5 demonstration videos (non-robot hand)")
     data = os.path.join(out, "demos")
     classes = [args.task, args.partner, *args.others]
-    stats = generate(data, classes, DemoConfig(per_task=args.demos_per_task, workers=args.workers))
+    stats = generate(data, classes, DemoConfig(per_task=args.demos_per_task, workers=args.workers,
+                                               background_per_task=args.background_per_task))
     report["demos"] = stats
 
     print("3/5 video classifier")
     ckpt = os.path.join(out, "classifier.pt")
-    train_classifier(data, "compact", ckpt, epochs=args.classifier_epochs, seed=0, num_threads=1)
+    train_classifier(data, "compact", ckpt, epochs=args.classifier_epochs, seed=0, num_threads=1,
+                     background_weight=args.background_weight if args.background_per_task else 0.0)
     ev = evaluate_classifier(data, ckpt, split="validation")
     report["classifier"] = {"heldout_top1": ev["top1"], "clips": ev["clips"]}
     print(f"    held-out top-1 {ev['top1']:.2f} on {ev['clips']} clips")
@@ -69,13 +79,14 @@ def cmd_demo(args) -> int:
     cfg = SingleTaskConfig(task=args.task, reward="video", classifier=ckpt, episodes=args.episodes,
                            eval_every=max(50, args.episodes // 3), eval_episodes=10, checkpoint_every=50,
                            workers=args.workers, updates_per_episode=0.5, robot_look=args.robot_look,
+                           goal_only=not args.forces,
                            ddpg=DDPGConfig(warmup_episodes=min(100, args.episodes // 3), batch_size=32,
                                            noise_decay_episodes=args.episodes))
     summary = train_single(cfg, run)
     report["stage1"] = {k: summary[k] for k in ("final_success", "best_success", "episodes", "curve")}
 
     print("5/5 videos of the oracle and the learned policy")
-    learner, _ = load_policy(run, "best")
+    learner, _ = load_policy(run, "last")
     scenes = InitialScenes(args.task, args.robot_look)
     image = scenes.images([7])
     action = learner.act(image, [learner_instruction(args.task)], explore=False)[0]
@@ -89,7 +100,7 @@ def cmd_demo(args) -> int:
     with open(os.path.join(out, "report.json"), "w") as fh:
         json.dump(report, fh, indent=1)
     print(f"done in {report['seconds']:.0f} s: classifier top-1 {ev['top1']:.2f}, policy success "
-          f"{summary['best_success']:.2f} (best eval), report and videos in {out}/")
+          f"{summary['final_success']:.2f} at the end ({summary['best_success']:.2f} at best), report and videos in {out}/")
     return 0
 
 

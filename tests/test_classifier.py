@@ -22,6 +22,9 @@ from concept2robot.rewards.reward import (
 )
 from concept2robot.rewards.training import (
     CheckpointMismatchError,
+    builtin_classifier_path,
+    checkpoint_info,
+    export_classifier,
     evaluate_classifier,
     load_classifier,
     train_classifier,
@@ -229,6 +232,22 @@ def test_ensemble_reward_combines_its_members_and_a_doubting_member_vetoes(train
         make_reward("video", ckpt=[])
     with pytest.raises(ValueError, match="combine must be one of"):
         make_reward("video", ckpt=[ckpt, weak], combine="max")
+
+
+def test_export_keeps_the_rewards_and_the_shipped_classifier_loads(trained, data, tmp_path):
+    ckpt, _ = trained
+    small = export_classifier(ckpt, tmp_path / "small.pt")
+    assert small.stat().st_size < 0.6 * ckpt.stat().st_size
+    assert "optimizer" not in torch.load(small, weights_only=True)
+    records = [_record(f, cid) for f, cid in _validation_videos(data)]
+    full, half = VideoClassifierReward(ckpt).score(records), VideoClassifierReward(small).score(records)
+    assert np.abs(full - half).max() < 2e-3
+    # "builtin" names the shipped classifier: 174 outputs, trained with outlier exposure
+    assert builtin_classifier_path().is_file()
+    info = checkpoint_info("builtin")
+    assert info["num_classes"] == 174 and info["config"]["background_weight"] == 0.5
+    reward = make_reward("video", ckpt="builtin")
+    assert reward.score(records[:2]).shape == (2,)
 
 
 def test_reward_throughput_at_batch_16(trained, data):

@@ -87,10 +87,18 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export(args: argparse.Namespace) -> int:
+    from concept2robot.rewards.training import export_classifier
+
+    dst = export_classifier(args.ckpt, args.out, half=not args.full_precision)
+    print(json.dumps({"ckpt": str(dst), "bytes": dst.stat().st_size}) if args.json else f"inference checkpoint {dst} ({dst.stat().st_size / 1e6:.1f} MB)")
+    return 0
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("classifier", help="train / evaluate the video classifier (reward)", description=__doc__)
     parser.set_defaults(func=lambda _a: (parser.print_help(sys.stderr), 2)[1])
-    sub = parser.add_subparsers(dest="classifier_command", metavar="{train,eval}")
+    sub = parser.add_subparsers(dest="classifier_command", metavar="{train,eval,export}")
 
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--data", required=True, help="data set root in the Sth-Sth v2 layout")
@@ -120,7 +128,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     tr.set_defaults(func=_train)
 
     ev = sub.add_parser("eval", parents=[common], help="top-1 / top-5 / per-class accuracy and a confusion matrix")
-    ev.add_argument("--ckpt", required=True)
+    ev.add_argument("--ckpt", required=True, help='checkpoint path, or "builtin" for the shipped classifier')
     ev.add_argument("--split", default="validation")
     ev.add_argument("--confusion", default=None, help="confusion-matrix PNG path (default: next to the checkpoint)")
     ev.set_defaults(func=_eval)
+
+    ex = sub.add_parser("export", help="an inference-only checkpoint (no optimiser state, float16 weights) to ship")
+    ex.add_argument("--ckpt", required=True)
+    ex.add_argument("--out", required=True)
+    ex.add_argument("--full-precision", action="store_true", help="keep float32 weights")
+    ex.add_argument("--json", action="store_true")
+    ex.set_defaults(func=_export)

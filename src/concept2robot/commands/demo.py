@@ -2,9 +2,11 @@
 
 1. environment throughput (a short `c2r bench env`);
 2. demonstration videos by the non-robot hand for task 93 (pushing something from left to right), its
-   mirror 94 and three nearby motions (100 pushing slightly, 55 poking, 86 pulling left to right),
-   plus unlabelled background clips (the hand moving past, touching nothing);
-3. a compact video classifier trained on them with outlier exposure (the learned reward);
+   mirror 94 and three nearby motions (100 pushing slightly, 55 poking, 86 pulling left to right);
+3. the reward: the shipped video classifier (20 tasks, outlier exposure; ``--classifier builtin``)
+   scored on those fresh demonstrations, which it has never seen. ``--train-classifier`` trains one
+   on them instead (with background clips); measured: that few-minute, 5-class classifier is fooled
+   (reward 0.74-0.81 for policies that never succeed), the shipped one is not;
 4. stage 1 on task 93 from that video reward alone (DDPG + CEM, a few hundred episodes), goal-only
    and with the robot painted as the demonstrator: the configuration measured to learn the pushes
    (README, Stage 1); ``--forces`` and ``--robot-look robot`` give the paper's full action and look;
@@ -25,9 +27,14 @@ def register(sub) -> None:
     p.add_argument("--partner", type=int, default=94)
     p.add_argument("--others", type=int, nargs="*", default=[100, 55, 86],
                    help="more classes for the classifier, so the reward must tell the task from nearby motions")
-    p.add_argument("--demos-per-task", type=int, default=40)
+    p.add_argument("--demos-per-task", type=int, default=10)
+    p.add_argument("--demo-seed", type=int, default=1,
+                   help="seed of the demonstrations (the shipped classifier learnt from seed 0's: these are unseen)")
+    p.add_argument("--classifier", default="builtin", help='the reward\'s classifier: "builtin" (shipped) or a checkpoint')
+    p.add_argument("--train-classifier", action="store_true",
+                   help="train the reward's classifier on the demo's own videos (use --demos-per-task 40)")
     p.add_argument("--background-per-task", type=int, default=25,
-                   help="unlabelled background clips per empty-handed task scene (outlier exposure; 0: none)")
+                   help="with --train-classifier: background clips per empty-handed task scene (outlier exposure; 0: none)")
     p.add_argument("--background-weight", type=float, default=0.5)
     p.add_argument("--classifier-epochs", type=int, default=25)
     p.add_argument("--episodes", type=int, default=500, help="stage-1 training episodes")
@@ -62,17 +69,27 @@ def cmd_demo(args) -> int:
     print("2/5 demonstration videos (non-robot hand)")
     data = os.path.join(out, "demos")
     classes = [args.task, args.partner, *args.others]
-    stats = generate(data, classes, DemoConfig(per_task=args.demos_per_task, workers=args.workers,
-                                               background_per_task=args.background_per_task))
+    background = args.background_per_task if args.train_classifier else 0
+    stats = generate(data, classes, DemoConfig(per_task=args.demos_per_task, workers=args.workers, seed=args.demo_seed,
+                                               background_per_task=background))
     report["demos"] = stats
 
-    print("3/5 video classifier")
-    ckpt = os.path.join(out, "classifier.pt")
-    train_classifier(data, "compact", ckpt, epochs=args.classifier_epochs, seed=0, num_threads=1,
-                     background_weight=args.background_weight if args.background_per_task else 0.0)
-    ev = evaluate_classifier(data, ckpt, split="validation")
-    report["classifier"] = {"heldout_top1": ev["top1"], "clips": ev["clips"]}
-    print(f"    held-out top-1 {ev['top1']:.2f} on {ev['clips']} clips")
+    ckpt = args.classifier
+    if args.train_classifier:
+        print("3/5 video classifier, trained on these demonstrations")
+        ckpt = os.path.join(out, "classifier.pt")
+        train_classifier(data, "compact", ckpt, epochs=args.classifier_epochs, seed=0, num_threads=1,
+                         background_weight=args.background_weight if background else 0.0)
+        splits = ["validation"]
+    else:
+        print(f"3/5 the reward's video classifier ({ckpt}) on these unseen demonstrations")
+        splits = ["train", "validation"]  # none of them were seen by that classifier
+    evals = [evaluate_classifier(data, ckpt, split=sp, confusion_png=os.path.join(out, f"classifier_{sp}_confusion.png"))
+             for sp in splits]
+    clips = sum(e["clips"] for e in evals)
+    top1 = sum(e["top1"] * e["clips"] for e in evals) / max(1, clips)
+    report["classifier"] = {"ckpt": str(ckpt), "trained_here": args.train_classifier, "heldout_top1": top1, "clips": clips}
+    print(f"    top-1 {top1:.2f} on {clips} demonstrations it did not learn from")
 
     print(f"4/5 stage 1 on task {args.task} from the video reward")
     run = os.path.join(out, f"policy_{args.task}")
@@ -99,7 +116,7 @@ def cmd_demo(args) -> int:
     report["seconds"] = time.perf_counter() - t0
     with open(os.path.join(out, "report.json"), "w") as fh:
         json.dump(report, fh, indent=1)
-    print(f"done in {report['seconds']:.0f} s: classifier top-1 {ev['top1']:.2f}, policy success "
+    print(f"done in {report['seconds']:.0f} s: classifier top-1 {top1:.2f}, policy success "
           f"{summary['final_success']:.2f} at the end ({summary['best_success']:.2f} at best), report and videos in {out}/")
     return 0
 

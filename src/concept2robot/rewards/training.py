@@ -70,8 +70,24 @@ def _save_atomic(obj: dict, path: Path) -> None:
         raise
 
 
+BUILTIN = "builtin"  # the name that stands for the classifier shipped with the package
+
+
+def builtin_classifier_path() -> Path:
+    """The shipped reward model: the compact video classifier of the 20 classifier tasks, trained with
+    outlier exposure on hand demonstrations (README, "Measured figures"; how it was made is in its
+    ``config``). Why ship one: a classifier trained in a few minutes on a handful of classes is
+    fooled at once (measured with `c2r demo --train-classifier`), and nothing can be downloaded."""
+    return Path(__file__).resolve().parent.parent / "data" / "classifier_20tasks_bg.pt"
+
+
+def resolve_checkpoint(path: str | os.PathLike) -> Path:
+    """``"builtin"`` -> the shipped classifier; anything else is a path."""
+    return builtin_classifier_path() if str(path) == BUILTIN else Path(path)
+
+
 def _read_checkpoint(path: str | os.PathLike) -> dict:
-    path = Path(path)
+    path = resolve_checkpoint(path)
     if not path.is_file():
         raise FileNotFoundError(f"classifier checkpoint not found: {path}")
     try:
@@ -82,6 +98,19 @@ def _read_checkpoint(path: str | os.PathLike) -> dict:
         found = ckpt.get("format") if isinstance(ckpt, dict) else type(ckpt).__name__
         raise CheckpointMismatchError(path, "format", found, CHECKPOINT_FORMAT, "not a concept2robot classifier checkpoint")
     return ckpt
+
+
+def export_classifier(src: str | os.PathLike, dst: str | os.PathLike, half: bool = True) -> Path:
+    """A checkpoint for inference only: no optimiser or scheduler state, weights in float16 when
+    ``half`` (they load back into float32; rewards change by < 1e-3). About a third of the size."""
+    data = _read_checkpoint(src)
+    keep = {k: v for k, v in data.items() if k not in ("optimizer", "scheduler")}
+    if half:
+        keep["model"] = {k: v.half() if v.is_floating_point() else v for k, v in data["model"].items()}
+    dst = Path(dst)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(keep, dst)
+    return dst
 
 
 def _label_difference(found: list[str], expected: LabelSet) -> str:
@@ -123,7 +152,7 @@ def load_classifier(
     needs; any disagreement raises :class:`CheckpointMismatchError` naming the field. The model also
     carries ``c2r_arch``, ``c2r_labels`` (LabelSet) and ``c2r_clip`` for callers that need them.
     """
-    path = Path(ckpt)
+    path = resolve_checkpoint(ckpt)
     data = _read_checkpoint(path)
     if data.get("arch") not in ARCHS:
         raise CheckpointMismatchError(path, "arch", data.get("arch"), sorted(ARCHS), "unknown architecture")
@@ -541,7 +570,9 @@ def evaluate_classifier(
         per_class_count[labels.template(c)] = int(sel.sum())
     png = None
     if confusion_png and ev["clips"]:
-        target = Path(confusion_png) if not isinstance(confusion_png, bool) else Path(ckpt).with_name(f"{Path(ckpt).stem}_{ds.split}_confusion.png")
+        # next to the checkpoint; the shipped one's goes to the working directory, not into the package
+        beside = Path(BUILTIN) if str(ckpt) == BUILTIN else Path(ckpt)
+        target = Path(confusion_png) if not isinstance(confusion_png, bool) else beside.with_name(f"{beside.stem}_{ds.split}_confusion.png")
         png = str(_confusion_png(target, ev["true"], ev["pred"], labels, f"{Path(ckpt).name} on {ds.split}: top-1 {ev['top1']:.3f}"))
     return {
         "split": ds.split,

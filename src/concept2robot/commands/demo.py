@@ -7,7 +7,7 @@
    scored on those fresh demonstrations, which it has never seen. ``--train-classifier`` trains one
    on them instead (with background clips); measured: that few-minute, 5-class classifier is fooled
    (reward 0.74-0.81 for policies that never succeed), the shipped one is not;
-4. stage 1 on task 93 from that video reward alone (DDPG + CEM, a few hundred episodes), goal-only
+4. stage 1 on task 93 from that video reward alone (DDPG + CEM, 1000 episodes), goal-only
    and with the robot painted as the demonstrator: the configuration measured to learn the pushes
    (README, Stage 1); ``--forces`` and ``--robot-look robot`` give the paper's full action and look;
 5. evaluation of the policy by the task's success predicate, and videos of the oracle and of
@@ -37,7 +37,7 @@ def register(sub) -> None:
                    help="with --train-classifier: background clips per empty-handed task scene (outlier exposure; 0: none)")
     p.add_argument("--background-weight", type=float, default=0.5)
     p.add_argument("--classifier-epochs", type=int, default=25)
-    p.add_argument("--episodes", type=int, default=500, help="stage-1 training episodes")
+    p.add_argument("--episodes", type=int, default=1000, help="stage-1 training episodes")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--robot-look", choices=["robot", "hand"], default="hand",
                    help="hand (default): stage 1 sees the robot painted as the demonstrator (see README)")
@@ -93,11 +93,13 @@ def cmd_demo(args) -> int:
 
     print(f"4/5 stage 1 on task {args.task} from the video reward")
     run = os.path.join(out, f"policy_{args.task}")
+    # the schedule of the stage-1 benchmark (benchmarks/single_task_bench.py) at 1000 episodes
+    every = max(8, args.episodes // 4)
     cfg = SingleTaskConfig(task=args.task, reward="video", classifier=ckpt, episodes=args.episodes,
-                           eval_every=max(50, args.episodes // 3), eval_episodes=10, checkpoint_every=50,
+                           eval_every=every, eval_episodes=20, checkpoint_every=every,
                            workers=args.workers, updates_per_episode=0.5, robot_look=args.robot_look,
                            goal_only=not args.forces,
-                           ddpg=DDPGConfig(warmup_episodes=min(100, args.episodes // 3), batch_size=32,
+                           ddpg=DDPGConfig(warmup_episodes=min(150, args.episodes // 4), batch_size=32,
                                            noise_decay_episodes=args.episodes))
     summary = train_single(cfg, run)
     report["stage1"] = {k: summary[k] for k in ("final_success", "best_success", "episodes", "curve")}

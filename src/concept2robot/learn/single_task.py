@@ -95,7 +95,8 @@ def make_reward_model(cfg: SingleTaskConfig):
         return None
     if cfg.reward in ("video", "image"):
         if not cfg.classifier:
-            raise ValueError(f"--reward {cfg.reward} needs --classifier CKPT (train one with `c2r classifier train`)")
+            raise ValueError(f"--reward {cfg.reward} needs --classifier CKPT (train one with `c2r classifier train`, "
+                             "or `--classifier builtin`: the shipped one, which knows the 20 classifier tasks)")
         from ..rewards.reward import make_reward
 
         if isinstance(cfg.classifier, (list, tuple)) and len(cfg.classifier) > 1:

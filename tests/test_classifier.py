@@ -242,6 +242,8 @@ def test_export_keeps_the_rewards_and_the_shipped_classifier_loads(trained, data
     records = [_record(f, cid) for f, cid in _validation_videos(data)]
     full, half = VideoClassifierReward(ckpt).score(records), VideoClassifierReward(small).score(records)
     assert np.abs(full - half).max() < 2e-3
+    assert cli.main(["classifier", "export", "--ckpt", str(ckpt), "--out", str(tmp_path / "cli.pt"), "--json"]) == 0
+    assert VideoClassifierReward(tmp_path / "cli.pt").score(records[:1]) == pytest.approx(half[:1], abs=1e-6)
     # "builtin" names the shipped classifier: 174 outputs, trained with outlier exposure
     assert builtin_classifier_path().is_file()
     info = checkpoint_info("builtin")

@@ -99,10 +99,8 @@ def make_reward_model(cfg: SingleTaskConfig):
                              "or `--classifier builtin`: the shipped one, which knows the 20 classifier tasks)")
         from ..rewards.reward import make_reward
 
-        if isinstance(cfg.classifier, (list, tuple)) and len(cfg.classifier) > 1:
-            return make_reward(cfg.reward, ckpt=cfg.classifier, transform=cfg.reward_transform,
-                               combine=cfg.ensemble_combine)
-        return make_reward(cfg.reward, ckpt=cfg.classifier, transform=cfg.reward_transform)
+        return make_reward(cfg.reward, ckpt=cfg.classifier, transform=cfg.reward_transform,
+                           combine=cfg.ensemble_combine)  # combine is read only by an ensemble
     raise ValueError(f"unknown reward {cfg.reward!r}; use video, image or success")
 
 

@@ -120,14 +120,18 @@ class VideoClassifierReward:
         out = np.zeros((len(frames), self.num_classes), dtype=np.float32)
         for start in range(0, len(frames), self.batch_size):
             chunk = frames[start : start + self.batch_size]
-            clips = []
-            for f in chunk:
-                f = np.asarray(f)
-                if f.ndim != 4 or f.shape[0] == 0:
-                    raise ValueError(f"episode video must be (K>0, H, W, 3), got shape {f.shape}")
-                clips.append(clip_from_frames(f, self.clip, augment=False))
-            out[start : start + len(chunk)] = self.clip_probabilities(torch.stack(clips))
+            out[start : start + len(chunk)] = self.clip_probabilities(self.preprocess(chunk))
         return out
+
+    def preprocess(self, frames: Sequence[np.ndarray]) -> torch.Tensor:
+        """N videos (K, H, W, 3) uint8 -> the (N, ...) clip batch this classifier reads."""
+        clips = []
+        for f in frames:
+            f = np.asarray(f)
+            if f.ndim != 4 or f.shape[0] == 0:
+                raise ValueError(f"episode video must be (K>0, H, W, 3), got shape {f.shape}")
+            clips.append(clip_from_frames(f, self.clip, augment=False))
+        return torch.stack(clips)
 
     @torch.no_grad()
     def clip_probabilities(self, clips: torch.Tensor) -> np.ndarray:
@@ -225,8 +229,21 @@ class ClassifierEnsembleReward:
         return probs.min(0) if self.combine == "min" else probs.mean(0)
 
     def member_scores(self, frames: Sequence[np.ndarray], task_ids: Sequence[int]) -> np.ndarray:
-        """(M, N) each member's probability of each video's task class."""
-        return np.stack([m.score_videos(frames, task_ids) for m in self.members])
+        """(M, N) each member's probability of each video's task class. Members that read the same
+        clip (length, size, normalisation) share one preprocessing of each batch."""
+        if len(frames) != len(task_ids):
+            raise ValueError(f"{len(frames)} videos but {len(task_ids)} task ids")
+        idx = np.array([self.members[0].class_index(t) for t in task_ids], dtype=int)
+        out = np.zeros((len(self.members), len(frames)), dtype=np.float32)
+        step = self.members[0].batch_size
+        for start in range(0, len(frames), step):
+            chunk, rows = frames[start : start + step], np.arange(start, min(start + step, len(frames)))
+            clips: dict = {}
+            for i, m in enumerate(self.members):
+                if m.clip not in clips:
+                    clips[m.clip] = m.preprocess(chunk)
+                out[i, rows] = m.clip_probabilities(clips[m.clip])[np.arange(len(rows)), idx[rows]]
+        return out
 
     def score_videos(self, frames: Sequence[np.ndarray], task_ids: Sequence[int]) -> np.ndarray:
         """Rewards for raw videos (no failure handling): one per (video, task id) pair."""

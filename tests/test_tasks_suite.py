@@ -49,6 +49,20 @@ def test_suite_registered():
     assert len(SUITE_IDS) == len(set(SUITE_IDS))
 
 
+def test_every_template_names_its_objects():
+    """A demonstration's label fills each "something" with one of the scene's objects: a task whose
+    placeholders do not match its template cannot be written to a data set."""
+    from concept2robot.demos.sthsth import bracket_template, fill_template
+    from concept2robot.tasks.registry import all_tasks
+
+    for spec in all_tasks():
+        names = spec.placeholder_objects()
+        assert len(names) == spec.template.count("something"), (spec.id, spec.template, names)
+        assert set(names) <= set(spec.object_names), (spec.id, names)
+        label, _ = fill_template(bracket_template(spec.template), list(names))
+        assert "[" not in label and "something" not in label.replace("Something", ""), label
+
+
 @pytest.mark.parametrize("task_id", SUITE_IDS)
 def test_oracle_succeeds_random_fails(world, task_id):
     inst = instance(world, task_id)

@@ -91,6 +91,7 @@ def does_not_fit(task_id: int, template: str) -> TaskSpec:
         "the held block (4.5 cm) is brought onto the narrow cup's 3.4 cm opening: centred over it (< 1.5 cm) with its "
         "bottom within 1 cm of the rim at some step, never sinking in (< 1.2 cm below the rim), still held and within "
         "3 cm above the rim at the end; the cup stays put",
+        placeholders=("block", "cup", "block"),  # "... because [the block] does not fit"
     )
 
 

@@ -129,6 +129,23 @@ def test_checkpoint_resumes(trained, data):
         train_classifier(data, "image_compact", ckpt, epochs=EPOCHS + 2, **FAST)
 
 
+def test_warm_start_begins_where_its_checkpoint_ended(trained, data, tmp_path):
+    """``--init``: a new run starts from another checkpoint's weights (lr ~0 keeps them: validation is
+    as good after one epoch as the 8-epoch source, where a cold run is near chance); wrong arch refused."""
+    ckpt, summary = trained
+    fast = dict(FAST, batch_size=4, cache_dir=ckpt.parent / "cache", tensorboard=False, lr=1e-9)
+    cold = train_classifier(data, "compact", tmp_path / "cold.pt", epochs=1, **fast)
+    rc = cli.main(["classifier", "train", "--data", str(data), "--out", str(tmp_path / "warm.pt"), "--epochs", "1",
+                   "--init", str(ckpt), "--batch-size", "4", "--lr", "1e-9", "--threads", "1", "--no-tensorboard",
+                   "--cache-dir", str(ckpt.parent / "cache"), "--json"])
+    assert rc == 0
+    warm = torch.load(tmp_path / "warm.pt", weights_only=True)
+    assert warm["epoch"] == 1 and warm["config"]["init_from"] == str(ckpt)
+    assert warm["history"][-1]["val_top1"] >= 0.9 > cold["val_top1"] + 0.2
+    with pytest.raises(CheckpointMismatchError, match="arch"):
+        train_classifier(data, "image_compact", tmp_path / "img.pt", epochs=1, init_from=ckpt, **FAST)
+
+
 def test_resumed_run_equals_uninterrupted_run(data, tmp_path):
     small = dict(FAST, clip_len=4, size=32, tensorboard=False)
     straight = tmp_path / "straight.pt"

@@ -48,6 +48,7 @@ def _train(args: argparse.Namespace) -> int:
         resume=not args.restart,
         num_threads=args.threads,
         background_weight=args.background_weight,
+        init_from=args.init,
     )
     if args.json:
         print(json.dumps(_jsonable(summary)))
@@ -123,6 +124,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     tr.add_argument("--background-weight", type=float, default=0.0,
                     help="outlier exposure: weight of a loss pulling the classifier's output on the data set's "
                          "'background' clips (`c2r demos generate --background-per-task`) to uniform")
+    tr.add_argument("--init", default=None, metavar="CKPT",
+                    help='warm-start from this checkpoint\'s weights (or "builtin"): same arch and clip, fresh optimiser')
     tr.add_argument("--no-tensorboard", action="store_true")
     tr.add_argument("--restart", action="store_true", help="ignore an existing checkpoint at --out and overwrite it")
     tr.set_defaults(func=_train)

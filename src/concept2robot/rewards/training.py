@@ -291,6 +291,7 @@ def train_classifier(
     label_smoothing: float = 0.0,
     num_threads: int | None = None,
     background_weight: float = 0.0,
+    init_from: str | os.PathLike | None = None,
 ) -> dict:
     """Train a classifier on a Sth-Sth-layout data set; returns a summary (history, final metrics, paths).
 
@@ -306,6 +307,9 @@ def train_classifier(
     pays ``background_weight`` x the cross-entropy of its output to the uniform distribution. Why:
     trained on its classes alone, the classifier gives a confident class to any motion, e.g. 0.8
     "pushing left to right" for the robot's hand sweeping past a cube that never moves.
+    ``init_from`` warm-starts a new run from another checkpoint's weights (same arch, clip and label
+    set; a fresh optimiser, epochs counted from 0), e.g. to add classes to a trained classifier in a
+    fraction of the steps; a run resumed from ``out_ckpt`` ignores it (its weights already hold it).
     """
     args = dict(locals())
     del args["num_threads"]
@@ -318,10 +322,21 @@ def train_classifier(
         torch.set_num_threads(previous_threads)
 
 
+def _check_fits(path, ck: dict, arch: str, clip: ClipConfig, labels: LabelSet, arch_kwargs: dict, hint: str) -> None:
+    """Raise :class:`CheckpointMismatchError` unless ``ck``'s weights fit the model being trained."""
+    if ck["arch"] != arch:
+        raise CheckpointMismatchError(path, "arch", ck["arch"], arch, hint)
+    if ClipConfig.from_dict(dict(ck["clip"])) != clip:
+        raise CheckpointMismatchError(path, "clip config", dict(ck["clip"]), clip.to_dict(), hint)
+    _check_labels(path, list(ck["labels"]), labels)
+    if dict(ck.get("arch_kwargs") or {}) != arch_kwargs:
+        raise CheckpointMismatchError(path, "arch_kwargs", dict(ck.get("arch_kwargs") or {}), arch_kwargs, hint)
+
+
 def _train(
     data_dir, arch, out_ckpt, epochs, batch_size, lr, seed, device, optimizer, weight_decay, momentum, clip_len, size,
     short_side, num_workers, cache_dir, classes, video_dir, val_split, log_dir, tensorboard, progress, resume,
-    arch_kwargs, label_smoothing, background_weight,
+    arch_kwargs, label_smoothing, background_weight, init_from,
 ) -> dict:
     from tqdm.auto import tqdm
 
@@ -367,6 +382,7 @@ def _train(
         "optimizer": optimizer, "weight_decay": weight_decay, "momentum": momentum, "classes": train_ds.classes,
         "num_workers": int(num_workers), "label_smoothing": float(label_smoothing), "train_clips": len(train_ds),
         "val_clips": len(val_ds) if val_ds is not None else 0,
+        "init_from": str(init_from) if init_from is not None else None,
     }
     model = make_classifier(arch, num_classes=len(labels), **arch_kwargs).to(dev)
     opt = _make_optimizer(optimizer, model.parameters(), lr, weight_decay, momentum)
@@ -374,15 +390,15 @@ def _train(
     history: list[dict] = []
     start_epoch = 0
 
+    if init_from is not None and not (resume and out_ckpt.exists()):
+        ck = _read_checkpoint(init_from)
+        _check_fits(resolve_checkpoint(init_from), ck, arch, clip, labels, arch_kwargs,
+                    "warm-start from a checkpoint trained with the same --arch, clip and label file")
+        model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in ck["model"].items()})
+
     if resume and out_ckpt.exists():
         ck = _read_checkpoint(out_ckpt)
-        if ck["arch"] != arch:
-            raise CheckpointMismatchError(out_ckpt, "arch", ck["arch"], arch, "choose another --out or delete it to start over")
-        if ClipConfig.from_dict(dict(ck["clip"])) != clip:
-            raise CheckpointMismatchError(out_ckpt, "clip config", dict(ck["clip"]), clip.to_dict(), "choose another --out")
-        _check_labels(out_ckpt, list(ck["labels"]), labels)
-        if dict(ck.get("arch_kwargs") or {}) != arch_kwargs:
-            raise CheckpointMismatchError(out_ckpt, "arch_kwargs", dict(ck.get("arch_kwargs") or {}), arch_kwargs)
+        _check_fits(out_ckpt, ck, arch, clip, labels, arch_kwargs, "choose another --out, or --restart to start over")
         if ck.get("config", {}).get("optimizer") != optimizer:
             raise CheckpointMismatchError(out_ckpt, "optimizer", ck.get("config", {}).get("optimizer"), optimizer)
         if float(ck.get("config", {}).get("background_weight", 0.0)) != float(background_weight):

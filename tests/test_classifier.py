@@ -265,8 +265,23 @@ def test_export_keeps_the_rewards_and_the_shipped_classifier_loads(trained, data
     assert builtin_classifier_path().is_file()
     info = checkpoint_info("builtin")
     assert info["num_classes"] == 174 and info["config"]["background_weight"] == 0.5
+    from concept2robot.tasks.registry import task_ids
+
+    assert set(info["config"]["trained_classes"]) == set(task_ids())  # it knows every registered task
     reward = make_reward("video", ckpt="builtin")
     assert reward.score(records[:2]).shape == (2,)
+
+
+def test_stage1_refuses_a_classifier_that_never_saw_the_task(trained):
+    from concept2robot.learn.single_task import SingleTaskConfig, make_reward_model
+
+    ckpt, _ = trained
+    assert checkpoint_info(ckpt)["config"]["trained_classes"] == sorted(CLASS_IDS)
+    assert make_reward_model(SingleTaskConfig(task=93, reward="video", classifier=str(ckpt))) is not None
+    with pytest.raises(ValueError, match="not trained on task 40"):
+        make_reward_model(SingleTaskConfig(task=40, reward="video", classifier=str(ckpt)))
+    with pytest.raises(ValueError, match="not trained on task 40"):  # every member of an ensemble
+        make_reward_model(SingleTaskConfig(task=40, reward="video", classifier=["builtin", str(ckpt)]))
 
 
 def test_reward_throughput_at_batch_16(trained, data):

@@ -3,7 +3,7 @@
 1. environment throughput (a short `c2r bench env`);
 2. demonstration videos by the non-robot hand for task 93 (pushing something from left to right), its
    mirror 94 and three nearby motions (100 pushing slightly, 55 poking, 86 pulling left to right);
-3. the reward: the shipped video classifier (20 tasks, outlier exposure; ``--classifier builtin``)
+3. the reward: the shipped video classifier (all 80 tasks, outlier exposure; ``--classifier builtin``)
    scored on those fresh demonstrations, which it has never seen. ``--train-classifier`` trains one
    on them instead (with background clips); measured: that few-minute, 5-class classifier is fooled
    (reward 0.74-0.81 for policies that never succeed), the shipped one is not;

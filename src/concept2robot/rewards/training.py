@@ -74,11 +74,13 @@ BUILTIN = "builtin"  # the name that stands for the classifier shipped with the 
 
 
 def builtin_classifier_path() -> Path:
-    """The shipped reward model: the compact video classifier of the 20 classifier tasks, trained with
-    outlier exposure on hand demonstrations (README, "Measured figures"; how it was made is in its
+    """The shipped reward model: the compact video classifier of all 80 tasks, trained with outlier
+    exposure on hand demonstrations (README, "Measured figures"; how it was made is in its
     ``config``). Why ship one: a classifier trained in a few minutes on a handful of classes is
-    fooled at once (measured with `c2r demo --train-classifier`), and nothing can be downloaded."""
-    return Path(__file__).resolve().parent.parent / "data" / "classifier_20tasks_bg.pt"
+    fooled at once (measured with `c2r demo --train-classifier`), and nothing can be downloaded.
+    Why all 80 classes: the motions that fool a 20-class reward (throwing the held object, dropping
+    it) are classes of their own here, so they take the probability away from the task's class."""
+    return Path(__file__).resolve().parent.parent / "data" / "classifier_80tasks_bg.pt"
 
 
 def resolve_checkpoint(path: str | os.PathLike) -> Path:
@@ -135,6 +137,18 @@ def checkpoint_info(path: str | os.PathLike) -> dict:
     """Everything in a checkpoint except the weights and optimiser state (for reports and checks)."""
     ckpt = _read_checkpoint(path)
     return {k: v for k, v in ckpt.items() if k not in ("model", "optimizer", "scheduler")}
+
+
+def check_knows_task(ckpt: str | os.PathLike, task_id: int) -> None:
+    """Raise ValueError when the checkpoint was trained without a single video of ``task_id``: its
+    score for that class would mean nothing, and a learner would climb noise. Checkpoints made before
+    ``trained_classes`` was recorded pass unchecked."""
+    trained = checkpoint_info(ckpt).get("config", {}).get("trained_classes")
+    if trained is not None and int(task_id) not in trained:
+        raise ValueError(
+            f"classifier {ckpt} was not trained on task {task_id} (its {len(trained)} classes: {trained[:12]}"
+            f"{' ...' if len(trained) > 12 else ''}); train one whose data set has that task "
+            f"(`c2r demos generate --tasks {task_id} ...`, then `c2r classifier train`), or use `--classifier builtin`")
 
 
 def load_classifier(
@@ -383,6 +397,7 @@ def _train(
         "num_workers": int(num_workers), "label_smoothing": float(label_smoothing), "train_clips": len(train_ds),
         "val_clips": len(val_ds) if val_ds is not None else 0,
         "init_from": str(init_from) if init_from is not None else None,
+        "trained_classes": sorted(c for c in train_ds.class_counts() if c >= 0),  # what its scores mean anything for
     }
     model = make_classifier(arch, num_classes=len(labels), **arch_kwargs).to(dev)
     opt = _make_optimizer(optimizer, model.parameters(), lr, weight_decay, momentum)

@@ -109,7 +109,8 @@ def single_section(s: dict) -> list[str]:
              "the robot painted as the demonstrator in every frame (`--robot-look hand`); `_h5`: 5 critic heads, "
              "pessimism 2; `_no_cem`: CEM off (`--no-cem`); `_bg`: the classifier trained with outlier exposure on "
              "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_fpen`: `actor_force_penalty=1.0`; `_ens`: an ensemble reward, the geometric "
-             "mean of `runs/cls20`'s and `runs/cls20v2`'s task-class probability (`--classifier A B`). Paper: the single-task experts of Table I. "
+             "mean of `runs/cls20`'s and `runs/cls20v2`'s task-class probability (`--classifier A B`); `_cls80`: the classifier of all 80 "
+             "tasks (`runs/cls80`, shipped as `--classifier builtin`). Paper: the single-task experts of Table I. "
              "CPU hours = wall time x 2 cores. *Own-episode AUC*: how well the reward ranked the learner's own "
              "training episodes that met the predicate above those that did not (seed 0; in brackets, how many of "
              "its training episodes succeeded): 0.5 means the reward could not tell them apart. *Reference "
@@ -165,7 +166,8 @@ def classifier_variants_section(variants: dict[str, dict]) -> list[str]:
     lines = ["#### Classifier variants on the Table I tasks (`benchmarks/results/classifier_*.json`)", "",
              "Reward fidelity (ROC AUC of the video reward, successful vs failed robot episodes: oracle, perturbed "
              "oracle, random) per task. `cls20v2`: the 20-task classifier retrained after 93/94's start changed; "
-             "`cls20bg`: the same data plus 200 background clips, with outlier exposure (`--background-weight 0.5`). "
+             "`cls20bg`: the same data plus 200 background clips, with outlier exposure (`--background-weight 0.5`); "
+             "`cls80`: all 80 tasks (`data/demos78`, 40 demonstrations each, 675 background clips), warm-started from cls20bg. "
              "Look: how the robot's episodes were filmed. Robot top-1: the oracle's videos classified right, over the 8 "
              "tasks (classifier.json: over its 20). These episodes are the oracle's and its perturbations: "
              "every row separates them well, yet policies found motions that fool each classifier (the "
@@ -177,6 +179,22 @@ def classifier_variants_section(variants: dict[str, dict]) -> list[str]:
         auc = v.get("fidelity_auc", {})
         lines.append(f"| {name} | `{v.get('ckpt', '-')}` | {v.get('robot_look', 'robot')} | {fmt(v['heldout_top1'])} | "
                      f"{fmt(v['robot_top1'])} | " + " | ".join(fmt(auc.get(str(t))) for t in tasks) + " |")
+    return lines + [""]
+
+
+def fooling_section(f: dict) -> list[str]:
+    """fooling_probe.json: old final policies' failures, scored by the classifier they fooled and by others."""
+    names = sorted({c for row in f.values() for c in row["classifiers"]})
+    lines = ["#### Do other classifiers see through a policy's fooling motions? (`benchmarks/results/fooling_probe.json`)", "",
+             "Final policies of runs that failed, on held-out scenes, and the oracle on the same scenes; mean "
+             "task-class score of the policy's failures / of the oracle, per classifier. A fooled classifier scores "
+             "the failures near the oracle. Command: `" + next(iter(f.values()))["command"] + "`.", "",
+             "| run | task | policy success | " + " | ".join(f"`{n}` failures / oracle" for n in names) + " |",
+             "|---|---|---|" + "---|" * len(names)]
+    for run, row in f.items():
+        cells = [f"{fmt(row['classifiers'][n]['policy_failures'], 3)} / {fmt(row['classifiers'][n]['oracle'], 3)}"
+                 if n in row["classifiers"] else "" for n in names]
+        lines.append(f"| `{run}` | {row['task']} | {fmt(row['policy_success'])} | " + " | ".join(cells) + " |")
     return lines + [""]
 
 
@@ -193,7 +211,8 @@ def main() -> None:
     parts = []
     for name, fn in (("env.json", env_section), ("tasks_check.json", tasks_section),
                      ("classifier.json", classifier_section), ("demo_yield.json", yield_section),
-                     ("single_task.json", single_section), ("single_task_tuning.json", tuning_section)):
+                     ("fooling_probe.json", fooling_section), ("single_task.json", single_section),
+                     ("single_task_tuning.json", tuning_section)):
         data = load(name)
         if data:
             parts += fn(data)

@@ -48,6 +48,7 @@ def main() -> None:
         with EpisodePool(workers=args.workers, render_every=3, robot_look=args.look,
                          goal_only=learner.config.goal_only) as pool:
             policy = pool.run([Job(task, s, a, keep_frames=True) for s, a in zip(seeds, actions)])
+        with EpisodePool(workers=args.workers, render_every=3, robot_look=args.look) as pool:  # the oracle needs its forces
             oracle = pool.run([Job(task, s, "oracle", keep_frames=True) for s in seeds])
         success = np.array([r.success for r in policy])
         row = {"task": task, "look": args.look, "scenes": len(seeds), "policy_success": float(success.mean()),

@@ -409,7 +409,7 @@ def _train(
         ck = _read_checkpoint(init_from)
         _check_fits(resolve_checkpoint(init_from), ck, arch, clip, labels, arch_kwargs,
                     "warm-start from a checkpoint trained with the same --arch, clip and label file")
-        model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in ck["model"].items()})
+        model.load_state_dict(ck["model"])  # copies cast an exported float16 checkpoint back to float32
 
     if resume and out_ckpt.exists():
         ck = _read_checkpoint(out_ckpt)

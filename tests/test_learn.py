@@ -444,3 +444,26 @@ def test_action_cost_pulls_cem_and_the_actor_towards_small_actions_where_q_is_fl
             p.data.zero_()  # keep Q flat: only the cost drives the actor
         learner.update(batch)
     assert mean_abs() < 0.8 * before
+
+
+def test_gripper_cost_charges_only_the_gripper_and_cem_closes_it_where_q_is_flat(enc):
+    """gripper_cost prices the goal's gripper change alone (motion dims cost nothing), and with a flat
+    critic CEM shrinks the gripper opening it started from."""
+    learner = DDPGCEM(_config(warmup_episodes=0, gripper_cost=0.5, goal_only=True), enc)
+    with pytest.raises(ValueError, match="gripper_cost"):
+        _config(gripper_cost=float("nan"))
+    grip = DOF - 1
+    moved, opened = np.zeros((2, A), np.float32), np.zeros((2, A), np.float32)
+    moved[:, :grip] = HIGH[:grip]  # the whole motion at its bounds, gripper unchanged
+    opened[:, grip] = HIGH[grip]  # only the gripper fully opened
+    assert learner.action_cost(torch.as_tensor(moved)).numpy() == pytest.approx([0.0, 0.0])
+    assert learner.action_cost(torch.as_tensor(opened)).numpy() == pytest.approx([0.5, 0.5])
+    for p in learner.critic.parameters():
+        p.data.zero_()
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 256, (2, 24, 32, 3), dtype=np.uint8)
+    start = moved.astype(np.float64) * 0.6
+    start[:, grip] = 0.8
+    best, obj = learner.cem(img, [I0, I1], start)
+    assert np.all(best[:, grip] < 0.7)  # CEM closed the gripper from 0.8 ...
+    assert np.all(obj == pytest.approx(-0.5 * np.abs(best[:, grip]), abs=1e-5))  # ... the objective is its price

@@ -78,6 +78,10 @@ class DDPGConfig:
     # applied exactly rather than learnt, so the critic still regresses the reward model's own score.
     # Why: the classifier extrapolates at the bounds, and a policy that drifts to the goal box's corners
     # (or opens the gripper for nothing) pays for it.
+    gripper_cost: float = 0.0  # the actor and CEM also pay gripper_cost x |gripper change| (0 .. 1): the
+    # demonstrator's fingers never visibly open, so the video reward cannot see a release, and without a
+    # price the gripper of a held-object task drifts open and drops what it carries (40, 86). Unlike
+    # action_cost it leaves the motion's length free.
     warmup_episodes: int = 1000
     warmup_sigma: float = 0.5
     noise_sigma_start: float = 0.5
@@ -107,8 +111,14 @@ class DDPGConfig:
             raise ValueError("actor_update_every and batch_size must be >= 1")
         if not 0 <= self.noise_sigma_end <= self.noise_sigma_start:
             raise ValueError("need 0 <= noise_sigma_end <= noise_sigma_start")
-        if not (self.action_cost >= 0 and np.isfinite(self.action_cost)):
-            raise ValueError(f"action_cost must be a finite number >= 0, got {self.action_cost}")
+        for name in ("action_cost", "gripper_cost"):
+            value = getattr(self, name)
+            if not (value >= 0 and np.isfinite(value)):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value}")
+
+    @property
+    def has_action_cost(self) -> bool:
+        return bool(self.action_cost or self.gripper_cost)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -223,12 +233,14 @@ class DDPGCEM:
 
     def action_cost(self, actions: torch.Tensor) -> torch.Tensor:
         """``config.action_cost`` x mean |a| relative to the half range, per action: goal dims, and
-        force dims unless goal-only (then they are 0 anyway); any leading shape (..., A) -> (...)."""
+        force dims unless goal-only (then they are 0 anyway); plus ``config.gripper_cost`` x the goal's
+        |gripper change|. Any leading shape (..., A) -> (...)."""
+        c = self.config
         rel = (actions / self._half_range_t).abs()
         cost = rel[..., :DOF].mean(-1)
-        if not self.config.goal_only:
+        if not c.goal_only:
             cost = cost + rel[..., DOF:].mean(-1)
-        return self.config.action_cost * cost
+        return c.action_cost * cost + c.gripper_cost * rel[..., DOF - 1]
 
     def _clip(self, a: np.ndarray) -> np.ndarray:
         return np.clip(a, self.low, self.high).astype(np.float32)
@@ -286,7 +298,7 @@ class DDPGCEM:
             def score(cands: np.ndarray) -> np.ndarray:
                 t = torch.from_numpy(cands.astype(np.float32)).to(self.device)
                 q = self.critic.q_from_embedding(emb, t, c.critic_pessimism)
-                if c.action_cost:
+                if c.has_action_cost:
                     q = q - self.action_cost(t)
                 return q.float().cpu().numpy()
 
@@ -341,11 +353,11 @@ class DDPGCEM:
                     emb = self.critic.embed(img, tf)
                 a_pi, pre = self.actor.from_embedding(self.actor.encoder(img, tf), return_preact=True)
                 q_pi = self.critic.q_from_embedding(emb, a_pi, c.critic_pessimism)
-                objective = q_pi - self.action_cost(a_pi) if c.action_cost else q_pi
+                objective = q_pi - self.action_cost(a_pi) if c.has_action_cost else q_pi
                 actor_loss = -objective.mean()
                 if c.actor_imitation:
                     # how much better the replayed action did, by the same objective
-                    replayed = r - self.action_cost(a) if c.action_cost else r
+                    replayed = r - self.action_cost(a) if c.has_action_cost else r
                     weight = torch.relu(replayed - objective.detach())
                     rel = ((a_pi - a) / self._half_range_t).pow(2)
                     dist = rel[:, :DOF].mean(1) + (rel[:, DOF:].mean(1) if not c.goal_only else 0.0)

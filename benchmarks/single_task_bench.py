@@ -96,6 +96,7 @@ def main() -> None:
             curves, seconds = dict(prev.get("curves", {})), prev.get("cpu_hours", 0.0) * 3600 / 2
             fidelity = dict(prev.get("own_episodes", {}))
             references = dict(prev.get("reference_per_seed", {}))
+            selected = dict(prev.get("selected_per_seed", {}))
             for seed in args.seeds:
                 cfg = SingleTaskConfig(
                     task=task, reward=reward, classifier=classifier_arg(args.classifier) if reward != "success" else None,
@@ -115,6 +116,8 @@ def main() -> None:
                     seconds += summary["curve"][-1]["wall_s"] if already and summary["curve"] else time.perf_counter() - t0
                 fidelity[str(seed)] = own_episode_fidelity(run_dir)
                 finals[str(seed)] = summary["final_success"]
+                if summary.get("selected_success") is not None:  # the checkpoint the validation reward chose
+                    selected[str(seed)] = summary["selected_success"]
                 bests[str(seed)] = summary["best_success"]
                 if summary["curve"] and summary["curve"][-1].get("reference_success_rate") is not None:
                     references[str(seed)] = summary["curve"][-1]["reference_success_rate"]
@@ -128,6 +131,9 @@ def main() -> None:
                 "overrides": overrides,
                 "command": command,
             }
+            if selected:
+                entry["selected_per_seed"] = selected
+                entry["selected_success"] = float(np.mean(list(selected.values())))
             if references:  # the reference implementation's looser predicate on the same final evaluation
                 entry["reference_per_seed"] = references
                 entry["reference_success"] = float(np.mean(list(references.values())))

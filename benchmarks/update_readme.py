@@ -108,7 +108,7 @@ def single_section(s: dict) -> list[str]:
              "the newest 150 episodes; own-episode AUC then uses the final refined classifier). A `_hand` suffix: "
              "the robot painted as the demonstrator in every frame (`--robot-look hand`); `_h5`: 5 critic heads, "
              "pessimism 2; `_no_cem`: CEM off (`--no-cem`); `_bg`: the classifier trained with outlier exposure on "
-             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_fpen`: `actor_force_penalty=1.0`; `_ens`: an ensemble reward, the geometric "
+             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_fpen`: `actor_force_penalty=1.0`; `_ens`: an ensemble reward, the geometric "
              "mean of `runs/cls20`'s and `runs/cls20v2`'s task-class probability (`--classifier A B`); `_cls80`: the classifier of all 80 "
              "tasks (`runs/cls80`, shipped as `--classifier builtin`). Paper: the single-task experts of Table I. "
              "CPU hours = wall time x 2 cores. *Own-episode AUC*: how well the reward ranked the learner's own "
@@ -117,10 +117,14 @@ def single_section(s: dict) -> list[str]:
              "predicate*: the same final evaluation judged by the reference implementation's looser predicate "
              "(`c2r tasks list`; e.g. 87: held and moved > 10 cm left, with no cone or lift limit), which the "
              "paper's figures used; filled in for earlier runs by `python benchmarks/reference_predicate_eval.py`. "
+             "*Selected by the reward*: the test success of the checkpoint whose mean reward on 20 separate "
+             "validation scenes was highest among the evaluations (`selected.pt`, what `c2r eval` loads by default; "
+             "no success predicate is used to choose it); empty for runs from before it existed. *Best during "
+             "training*: the best test success of any evaluation, an optimistic figure. "
              "Commands:", ""]
     lines += [f"    {c}" for c in commands] + [""]
-    lines += ["| task | reward | final success | reference predicate | best during training | paper | episodes | CPU hours | own-episode AUC | curve, seed 0 (episode: success) |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+    lines += ["| task | reward | final success | reference predicate | selected by the reward | best during training | paper | episodes | CPU hours | own-episode AUC | curve, seed 0 (episode: success) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     video, video_ref = [], []
     for task, kinds in sorted(s.items(), key=lambda kv: int(kv[0])):
         for kind, e in kinds.items():
@@ -140,7 +144,10 @@ def single_section(s: dict) -> list[str]:
                 auc = f"{fmt(own.get('reward_auc_own_episodes'))} ({own['train_successes']})"
             elif own:
                 auc = f"- ({own['train_successes']})"
-            lines.append(f"| {task} | {kind} | {fmt(e['success'])}{per} | {ref} | {fmt(e['best_success'])} | {paper} | "
+            sel = e.get("selected_per_seed", {})
+            sel_text = "" if not sel else fmt(e["selected_success"]) + (
+                " (" + ", ".join(fmt(v) for v in sel.values()) + ")" if len(sel) > 1 else "")
+            lines.append(f"| {task} | {kind} | {fmt(e['success'])}{per} | {ref} | {sel_text} | {fmt(e['best_success'])} | {paper} | "
                          f"{e['episodes']} | {e['cpu_hours']:.2f} | {auc} | {curve} |")
     table1 = [str(t) for t in PAPER_SINGLE_TASK]
     complete = [k for k in s.get(table1[0], {}) if all(k in s.get(t, {}) for t in table1)]
@@ -151,7 +158,10 @@ def single_section(s: dict) -> list[str]:
             own = [s[t][k]["success"] for t in table1]
             ref = [s[t][k].get("reference_success") for t in table1]
             ref_text = fmt(sum(ref) / len(ref)) if all(r is not None for r in ref) else "-"
-            lines.append(f"- `{k}`: {fmt(sum(own) / len(own))} / {ref_text}")
+            sel = [s[t][k].get("selected_success") for t in table1]
+            sel_text = (f"; the checkpoint selected by the validation reward: {fmt(sum(sel) / len(sel))}"
+                        if all(v is not None for v in sel) else "")
+            lines.append(f"- `{k}`: {fmt(sum(own) / len(own))} / {ref_text}{sel_text}")
     if video:
         lines += ["", f"Video reward, mean final success over the {len(video)} Table I tasks measured: "
                       f"{fmt(sum(video) / len(video))} (paper's experts on all 8: 0.745)"

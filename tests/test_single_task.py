@@ -13,7 +13,7 @@ def test_train_resume_eval(tmp_path, capsys):
     assert main(args + ["--episodes", "16"]) == 0
     first = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert first["episodes"] == 16
-    for name in ("config.json", "last.pt", "best.pt", "replay.npz", "metrics.jsonl"):
+    for name in ("config.json", "last.pt", "best.pt", "selected.pt", "replay.npz", "metrics.jsonl"):
         assert (run / name).exists(), name
     assert main(args + ["--episodes", "32"]) == 0  # resumes, does not restart
     second = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
@@ -21,9 +21,18 @@ def test_train_resume_eval(tmp_path, capsys):
     assert [c["episode"] for c in second["curve"]] == [16, 32]
     learner, ckpt = load_policy(run, "last")
     assert ckpt["state"]["stage"] == "forces" and learner.episodes == 32
+    # the selected checkpoint is the evaluation with the highest validation reward (first of ties),
+    # and the summary reports that evaluation's test figures
+    curve = second["curve"]
+    chosen = max(range(len(curve)), key=lambda i: (curve[i]["validation_reward"], -i))
+    assert second["selected"]["episode"] == curve[chosen]["episode"]
+    assert second["selected_success"] == curve[chosen]["success_rate"]
+    selected, sel_ckpt = load_policy(run)  # the default
+    assert sel_ckpt["loaded_from"] == "selected.pt" and selected.episodes == curve[chosen]["episode"]
     assert main(["eval", "--policy", str(run), "--episodes", "4", "--workers", "1", "--json"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert res["task"] == 45 and res["episodes"] == 4 and 0.0 <= res["success_rate"] <= 1.0
+    assert res["checkpoint"] == "selected"
     assert res["reference_success_rate"] is None  # 45 is not a Table I task
     # on a Table I task the reference implementation's predicate is reported too, and it is looser
     assert main(["eval", "--policy", str(run), "--task", "87", "--episodes", "4", "--workers", "1", "--json"]) == 0

@@ -102,10 +102,10 @@ def cmd_demo(args) -> int:
                            ddpg=DDPGConfig(warmup_episodes=min(150, args.episodes // 4), batch_size=32,
                                            noise_decay_episodes=args.episodes))
     summary = train_single(cfg, run)
-    report["stage1"] = {k: summary[k] for k in ("final_success", "best_success", "episodes", "curve")}
+    report["stage1"] = {k: summary[k] for k in ("final_success", "selected_success", "best_success", "episodes", "curve")}
 
     print("5/5 videos of the oracle and the learned policy")
-    learner, _ = load_policy(run, "last")
+    learner, _ = load_policy(run, "selected")
     scenes = InitialScenes(args.task, args.robot_look)
     image = scenes.images([7])
     action = learner.act(image, [learner_instruction(args.task)], explore=False)[0]
@@ -119,7 +119,8 @@ def cmd_demo(args) -> int:
     with open(os.path.join(out, "report.json"), "w") as fh:
         json.dump(report, fh, indent=1)
     print(f"done in {report['seconds']:.0f} s: classifier top-1 {top1:.2f}, policy success "
-          f"{summary['final_success']:.2f} at the end ({summary['best_success']:.2f} at best), report and videos in {out}/")
+          f"{summary['final_success']:.2f} at the end, {summary['selected_success']:.2f} for the checkpoint the "
+          f"validation reward selected ({summary['best_success']:.2f} at best), report and videos in {out}/")
     return 0
 
 

@@ -9,7 +9,10 @@ def register(sub) -> None:
     p.add_argument("--policy", required=True, help="run directory of `c2r train single`")
     p.add_argument("--task", default=None, help="task id (default: the one it was trained on)")
     p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--checkpoint", choices=["best", "last"], default="best")
+    p.add_argument("--checkpoint", choices=["selected", "best", "last"], default="selected",
+                   help="selected: best by the reward on validation scenes (default; falls back to last in runs "
+                        "from before it existed); best: best by the success predicate on the test scenes "
+                        "(optimistic); last")
     p.add_argument("--no-cem", action="store_true")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--device", default=None, help="cpu or cuda (default: the device it was trained on)")
@@ -29,7 +32,7 @@ def cmd_eval(args) -> int:
     with EpisodePool(workers=args.workers, render_every=0, goal_only=learner.config.goal_only, robot_look=look) as pool:
         res = evaluate_policy(learner, task, args.episodes, pool, scenes, use_cem=not args.no_cem)
     scenes.close()
-    res = {"task": task, "policy": str(args.policy), "checkpoint": args.checkpoint, **res}
+    res = {"task": task, "policy": str(args.policy), "checkpoint": ckpt["loaded_from"].removesuffix(".pt"), **res}
     if args.json:
         print(json.dumps(res))
     else:

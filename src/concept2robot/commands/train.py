@@ -103,6 +103,8 @@ def cmd_single(args) -> int:
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"task {task}: final success {summary['final_success']}, best {summary['best_success']} "
+        sel = summary["selected"]
+        sel_text = "" if sel is None else f", selected (episode {sel['episode']}, by the validation reward) {sel['success_rate']}"
+        print(f"task {task}: final success {summary['final_success']}{sel_text}, best {summary['best_success']} "
               f"after {summary['episodes']} episodes -> {args.out}")
     return 0

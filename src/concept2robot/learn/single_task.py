@@ -8,9 +8,12 @@ One loop, in this order, each iteration:
   3. score the episodes with the reward model (video classifier, image classifier or the success
      predicate), store them in the replay buffer (uint8 images), and take one gradient step per
      episode once the buffer holds a batch;
-  4. every ``eval_every`` episodes, evaluate the deterministic policy on fixed held-out seeds
-     (success predicate), keep the best checkpoint, and write the last checkpoint + replay buffer
-     so an interrupted run resumes exactly where it stopped.
+  4. every ``eval_every`` episodes, evaluate the deterministic policy on fixed held-out test seeds
+     (success predicate and reward), score it on separate validation seeds with the reward model
+     alone and keep the checkpoint that scores best there (``selected.pt``: model selection that
+     needs no success predicate), keep the checkpoint best by the test predicate (``best.pt``: an
+     optimistic figure, for diagnosis), and write the last checkpoint + replay buffer so an
+     interrupted run resumes exactly where it stopped.
 
 With ``refine`` set (video reward only), every ``refine.every`` episodes the classifier is also
 fine-tuned with the newest stored episodes as negatives of the task's class (VICE-style, see
@@ -30,7 +33,9 @@ import numpy as np
 from ..rewards.robot_negatives import RefineConfig
 from .ddpg import DDPGCEM, DDPGConfig
 
-EVAL_SEED_BASE = 1_000_000  # evaluation scenes never overlap training scenes
+EVAL_SEED_BASE = 1_000_000  # test scenes never overlap training scenes (train seeds are below this)
+VALIDATION_SEED_BASE = 2_000_000  # validation scenes (checkpoint selection) overlap neither
+CHECKPOINTS = ("selected", "best", "last")
 
 
 @dataclass
@@ -48,6 +53,9 @@ class SingleTaskConfig:
     updates_per_episode: float = 1.0
     eval_every: int = 250
     eval_episodes: int = 20
+    select_episodes: int = 20  # validation scenes scored by the reward model at each evaluation, to
+    # pick selected.pt (0: off). Why: the policy often peaks and then drifts along a plateau of the
+    # reward (measured on 40, 86 and 87), and the reward itself can tell the better checkpoint.
     checkpoint_every: int = 250
     workers: int = 2
     render_every: int = 3  # frames for the video reward: initial + every 3rd step (18)
@@ -180,6 +188,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     cfg.ddpg.use_cem = cfg.use_cem
     cfg_path = out / "config.json"
     last_path, best_path, replay_path = out / "last.pt", out / "best.pt", out / "replay.npz"
+    selected_path = out / "selected.pt"
     clips_path = out / "clips.npz"
     if cfg_path.exists():
         saved = SingleTaskConfig.from_dict(json.loads(cfg_path.read_text())).to_dict()  # fields added since: defaults
@@ -205,7 +214,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                              f"not --reward {cfg.reward} with {cfg.classifier!r}")
         refiner = ClassifierRefiner(reward_model, cfg.refine, capacity=replay.capacity, seed=cfg.seed)
     state = {"episode": 0, "best_success": -1.0, "curve": [], "cpu_seconds": 0.0,
-             "stage": "goal" if switch_at > 0 else "forces"}
+             "stage": "goal" if switch_at > 0 else "forces", "selected": None}
     if last_path.exists():
         ckpt = torch.load(last_path, map_location="cpu", weights_only=False)
         state = ckpt["state"]
@@ -282,6 +291,10 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                     tb.add_scalar(f"loss/{k}", v, ep)
             if ep % cfg.eval_every < n or ep >= cfg.episodes:
                 ev = evaluate_policy(learner, cfg.task, cfg.eval_episodes, pool, scenes, cfg.use_cem, reward_model)
+                if cfg.select_episodes:
+                    val = evaluate_policy(learner, cfg.task, cfg.select_episodes, pool, scenes, cfg.use_cem,
+                                          reward_model, seed_base=VALIDATION_SEED_BASE)
+                    ev["validation_reward"] = val["reward_mean"]
                 state["cpu_seconds"] += time.process_time() - t_cpu0
                 t_cpu0 = time.process_time()
                 ev.update(episode=ep, wall_s=time.perf_counter() - t_wall0)
@@ -294,6 +307,12 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                 if ev["success_rate"] > state["best_success"]:
                     state["best_success"] = ev["success_rate"]
                     save(best_path)
+                chosen = state.get("selected")
+                if cfg.select_episodes and (chosen is None or ev["validation_reward"] > chosen["validation_reward"]):
+                    state["selected"] = {k: ev[k] for k in ("episode", "success_rate", "reward_mean", "validation_reward",
+                                                             "reference_success_rate")}
+                    tb.add_scalar("eval/selected_episode", ep, ep)
+                    save(selected_path)
             if ep % cfg.checkpoint_every < n or ep >= cfg.episodes:
                 save(last_path)
                 replay.save(replay_path)
@@ -308,27 +327,36 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     summary = {"task": cfg.task, "reward": cfg.reward, "episodes": state["episode"],
                "final_success": state["curve"][-1]["success_rate"] if state["curve"] else None,
                "best_success": state["best_success"], "curve": state["curve"],
+               # the checkpoint the validation reward chose, and its test figures
+               "selected": state.get("selected"),
+               "selected_success": (state.get("selected") or {}).get("success_rate"),
                "main_process_cpu_hours": state["cpu_seconds"] / 3600}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 
 
-def load_policy(run: str | os.PathLike, which: str = "best", device: str | None = None) -> tuple[DDPGCEM, dict]:
-    """A trained learner from a run directory (``best`` or ``last`` checkpoint), on ``device``
-    (default: the one it was trained on)."""
+def load_policy(run: str | os.PathLike, which: str = "selected", device: str | None = None) -> tuple[DDPGCEM, dict]:
+    """A trained learner from a run directory, on ``device`` (default: the one it was trained on).
+
+    ``which``: ``selected`` (best by the reward on validation scenes; runs from before it existed
+    fall back to ``last``), ``best`` (best by the success predicate on the test scenes) or ``last``.
+    """
     import torch
 
+    if which not in CHECKPOINTS:
+        raise ValueError(f"unknown checkpoint {which!r}; choose one of {CHECKPOINTS}")
     run = Path(run)
     path = run / f"{which}.pt"
     if not path.exists():
         alt = run / "last.pt"
-        if which == "best" and alt.exists():
+        if which != "last" and alt.exists():
             path = alt
         else:
             raise FileNotFoundError(f"no checkpoint {path}: train one with `c2r train single --out {run}`")
     ckpt = torch.load(path, map_location="cpu", weights_only=False)
     if "learner" not in ckpt or "config" not in ckpt:
         raise ValueError(f"{path} is not a concept2robot policy checkpoint (missing learner/config)")
+    ckpt["loaded_from"] = path.name
     cfg = SingleTaskConfig.from_dict(ckpt["config"])
     if device is not None:
         cfg.ddpg.device = device

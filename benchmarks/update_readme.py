@@ -208,6 +208,26 @@ def fooling_section(f: dict) -> list[str]:
     return lines + [""]
 
 
+def limits_section(f: dict) -> list[str]:
+    """limits_probe.json: a stage-1 policy against a constant goal that does the task, under the reward."""
+    rows = [r for looks in f.values() for r in looks.values()]
+    lines = ["#### Reward or learner: what limits each task? (`benchmarks/results/limits_probe.json`)", "",
+             "Each task's goal-only policy (its selected checkpoint) and a *reference goal*, one constant goal-only "
+             "action that does the task (`benchmarks/limits_probe.py`), act on the same held-out scenes; the "
+             "classifier scores both. *Preferred*: the fraction of scenes where the reward pays the reference goal "
+             "more than the policy's action. Limit: `learner` when that is at least 2/3 (a better optimiser of this "
+             "reward would find the success), `reward` when at most 1/3 (it would not), `none` when the policy "
+             "already succeeds (>= 0.8). Look: how the videos were filmed (the policy always sees the look it was "
+             "trained with). Command: `" + rows[0]["command"] + "`.", "",
+             "| task | look | policy success | policy reward | reference goal success | reference goal reward | preferred | limit |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r["task"], r["look"] != "robot")):
+        lines.append(f"| {r['task']} | {r['look']} | {fmt(r['policy_success'])} | {fmt(r['policy_reward'], 3)} | "
+                     f"{fmt(r['reference_goal_success'])} | {fmt(r['reference_goal_reward'], 3)} | "
+                     f"{fmt(r['reference_preferred'])} | {r['limit']} |")
+    return lines + [""]
+
+
 def tuning_section(t: dict) -> list[str]:
     lines = ["### Stage 1: the runs that chose the learner's defaults (`benchmarks/results/single_task_tuning.json`)", "",
              t["note"], "", "| task | learner | final success | best | episodes |", "|---|---|---|---|---|"]
@@ -222,6 +242,7 @@ def main() -> None:
     for name, fn in (("env.json", env_section), ("tasks_check.json", tasks_section),
                      ("classifier.json", classifier_section), ("demo_yield.json", yield_section),
                      ("fooling_probe.json", fooling_section), ("single_task.json", single_section),
+                     ("limits_probe.json", limits_section),
                      ("single_task_tuning.json", tuning_section)):
         data = load(name)
         if data:

@@ -1,0 +1,105 @@
+"""Reward or learner: which one limits a goal-only policy on each Table I task?
+
+    .venv/bin/python benchmarks/limits_probe.py --runs runs/bench_single/{task}_goal_only_cls80_grip_s0 \
+        --classifier runs/cls80/compact.pt [--looks robot hand] [--scenes 12]
+
+For each task, two goal-only actions act on the same held-out scenes: the trained policy's (its
+``selected`` checkpoint, actor + CEM) and a *reference goal*, one constant goal-only action that
+meets the task's predicate (the table below; found by a sweep, and its success is measured here
+too). The classifier scores both sets of videos. If it pays the reference goal more than the
+policy's own action in at least two thirds of the scenes, a better learner could have found a
+success within this action space: the learner limits the task. If it does so in at most a third,
+the reward does: even a perfect optimiser of this reward would not pick the success. Between the
+two: unclear. Results go to
+benchmarks/results/limits_probe.json, keyed by task and look.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+# One constant goal delta per task (xyz m, axis-angle rad, gripper change), relative to the start
+# pose: the straight-line motion that does the task. Put tasks open the gripper to 0.7, so the
+# opening crosses the release threshold (0.5) near the end of the motion.
+REFERENCE_GOALS = {
+    40: (0.0, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0),     # carry the block 20 cm further from the box
+    42: (0.0, -0.13, 0.0, 0.0, 0.0, 0.0, 0.0),   # carry it 13 cm closer (not into the box)
+    86: (0.0, 0.15, 0.0, 0.0, 0.0, 0.0, 0.0),    # slide the held cube 15 cm right
+    87: (0.0, -0.15, 0.0, 0.0, 0.0, 0.0, 0.0),   # ... and left
+    93: (0.0, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0),     # push from the cube's left side 20 cm right
+    94: (0.0, -0.2, 0.0, 0.0, 0.0, 0.0, 0.0),    # ... and left
+    104: (-0.12, -0.19, -0.09, 0.0, 0.0, 0.0, 0.7),  # over beside the box, down behind it, let go
+    105: (0.12, -0.19, -0.09, 0.0, 0.0, 0.0, 0.7),   # ... in front of it
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", required=True,
+                    help="run directory pattern with {task}, e.g. runs/bench_single/{task}_goal_only_cls80_grip_s0")
+    ap.add_argument("--tasks", type=int, nargs="+", default=sorted(REFERENCE_GOALS))
+    ap.add_argument("--classifier", required=True)
+    ap.add_argument("--looks", nargs="+", choices=["robot", "hand"], default=["robot", "hand"],
+                    help="how the videos are filmed (the policy always sees the look it was trained with)")
+    ap.add_argument("--scenes", type=int, default=12, help="held-out scenes per task")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "limits_probe.json"))
+    args = ap.parse_args()
+
+    from concept2robot.envs.pool import EpisodePool, Job
+    from concept2robot.learn.single_task import InitialScenes, load_policy
+    from concept2robot.rewards.reward import make_reward
+    from concept2robot.trajectory import TrajectoryModel
+
+    reward = make_reward("video", ckpt=args.classifier)
+    action_dim = TrajectoryModel(goal_only=True).action_dim
+    seeds = [1000000 + i for i in range(args.scenes)]  # the evaluation's held-out seed range
+    out = Path(args.out)
+    result = json.loads(out.read_text()) if out.exists() else {}
+    command = (f"python benchmarks/limits_probe.py --runs {args.runs} --classifier {args.classifier} "
+               f"--looks {' '.join(args.looks)} --scenes {args.scenes}")
+    for task in args.tasks:
+        run = args.runs.format(task=task)
+        learner, ckpt = load_policy(run, "selected")
+        if not learner.config.goal_only:
+            raise SystemExit(f"{run} is not a goal-only policy: the reference goals are goal-only actions")
+        trained_look = ckpt["config"].get("robot_look", "robot")
+        scenes = InitialScenes(task, trained_look)
+        policy_actions = learner.act(scenes.images(seeds), [ckpt["instruction"]] * len(seeds), explore=False, use_cem=True)
+        scenes.close()
+        goal = np.zeros((len(seeds), action_dim), np.float32)
+        goal[:, :7] = REFERENCE_GOALS[task]
+        for look in args.looks:
+            t0 = time.perf_counter()
+            with EpisodePool(workers=args.workers, render_every=3, robot_look=look, goal_only=True) as pool:
+                policy = pool.run([Job(task, s, a, keep_frames=True) for s, a in zip(seeds, policy_actions)])
+                reference = pool.run([Job(task, s, a, keep_frames=True) for s, a in zip(seeds, goal)])
+            p = reward.score([r.record for r in policy])
+            g = reward.score([r.record for r in reference])
+            row = {
+                "task": task, "look": look, "run": run, "checkpoint": ckpt["loaded_from"], "trained_look": trained_look,
+                "scenes": len(seeds), "reference_goal": list(REFERENCE_GOALS[task]),
+                "policy_success": float(np.mean([r.success for r in policy])),
+                "reference_goal_success": float(np.mean([r.success for r in reference])),
+                "policy_reward": round(float(p.mean()), 4), "reference_goal_reward": round(float(g.mean()), 4),
+                # fraction of scenes where the reward pays the reference goal more than the policy's action
+                "reference_preferred": round(float(np.mean(g > p)), 3),
+                "seconds": round(time.perf_counter() - t0, 1), "command": command,
+            }
+            # the verdict needs a clear preference, scene by scene: two thirds either way
+            pref = row["reference_preferred"]
+            row["limit"] = ("none" if row["policy_success"] >= 0.8 else
+                            "learner" if pref >= 2 / 3 else "reward" if pref <= 1 / 3 else "unclear")
+            result.setdefault(str(task), {})[look] = row
+            out.write_text(json.dumps(result, indent=1))
+            print(f"task {task} ({look}): policy success {row['policy_success']:.2f} reward {row['policy_reward']:.3f}; "
+                  f"reference goal success {row['reference_goal_success']:.2f} reward {row['reference_goal_reward']:.3f} "
+                  f"-> {row['limit']}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -3,7 +3,8 @@ import json
 
 
 from concept2robot.cli import main
-from concept2robot.learn.single_task import load_policy
+from concept2robot.learn.ddpg import STAGE1_GRIPPER_COST
+from concept2robot.learn.single_task import SingleTaskConfig, load_policy
 
 
 def test_train_resume_eval(tmp_path, capsys):
@@ -60,9 +61,14 @@ def test_set_overrides_reach_the_learner_and_bad_ones_are_named(tmp_path, capsys
     run = tmp_path / "run"
     base = ["train", "single", "--task", "45", "--reward", "success", "--warmup", "4", "--eval-every", "4",
             "--eval-episodes", "2", "--workers", "1", "--episodes", "4", "--json", "--out"]
-    assert main(base + [str(run), "--set", "critic_heads=3", "force_knots=0"]) == 0
+    assert main(base + [str(run), "--set", "critic_heads=3", "force_knots=0", "gripper_cost=0"]) == 0
     learner, _ = load_policy(run, "last")
     assert learner.config.critic_heads == 3 and learner.config.force_knots == 0 and len(learner.critic.heads) == 3
+    assert learner.config.gripper_cost == 0.0  # stage 1 prices the gripper by default; --set turns it off
+    assert SingleTaskConfig().ddpg.gripper_cost == STAGE1_GRIPPER_COST > 0
+    old = SingleTaskConfig().to_dict()
+    del old["ddpg"]["gripper_cost"]  # a config saved before the field existed ran without the price
+    assert SingleTaskConfig.from_dict(old).ddpg.gripper_cost == 0.0
     assert main(["eval", "--policy", str(run), "--episodes", "2", "--workers", "1", "--device", "cpu", "--json"]) == 0
     capsys.readouterr()
     assert main(base + [str(tmp_path / "bad"), "--set", "critic_head=3"]) == 2

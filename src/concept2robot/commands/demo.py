@@ -50,7 +50,7 @@ def cmd_demo(args) -> int:
     from ..demos.generate import DemoConfig, generate
     from ..demos.video_io import write_video
     from ..envs.pool import EpisodePool, Job
-    from ..learn.ddpg import DDPGConfig
+    from ..learn.ddpg import STAGE1_GRIPPER_COST, DDPGConfig
     from ..learn.single_task import InitialScenes, SingleTaskConfig, load_policy, train_single
     from ..rewards.training import evaluate_classifier, train_classifier
     from .bench import reference_style_episode, run_episodes
@@ -100,7 +100,7 @@ def cmd_demo(args) -> int:
                            workers=args.workers, updates_per_episode=0.5, robot_look=args.robot_look,
                            goal_only=not args.forces,
                            ddpg=DDPGConfig(warmup_episodes=min(150, args.episodes // 4), batch_size=32,
-                                           noise_decay_episodes=args.episodes))
+                                           noise_decay_episodes=args.episodes, gripper_cost=STAGE1_GRIPPER_COST))
     summary = train_single(cfg, run)
     report["stage1"] = {k: summary[k] for k in ("final_success", "selected_success", "best_success", "episodes", "curve")}
 

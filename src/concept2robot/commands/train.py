@@ -80,7 +80,7 @@ def classifier_arg(paths: list[str] | None) -> str | list[str] | None:
 
 
 def cmd_single(args) -> int:
-    from ..learn.ddpg import DDPGConfig
+    from ..learn.ddpg import STAGE1_GRIPPER_COST, DDPGConfig
     from ..learn.single_task import SingleTaskConfig, train_single
     from ..rewards.robot_negatives import RefineConfig
     from ..tasks.registry import get_task
@@ -97,7 +97,7 @@ def cmd_single(args) -> int:
         checkpoint_every=args.eval_every, workers=args.workers, use_cem=not args.no_cem, goal_only=args.goal_only,
         ddpg=DDPGConfig.from_dict({"warmup_episodes": args.warmup, "noise_decay_episodes": args.noise_decay,
                                    "vision": args.vision, "seed": args.seed, "device": args.device,
-                                   **ddpg_set}),
+                                   "gripper_cost": STAGE1_GRIPPER_COST, **ddpg_set}),
     )
     summary = train_single(cfg, args.out, progress=not args.json)
     if args.json:

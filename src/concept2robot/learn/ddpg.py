@@ -52,6 +52,9 @@ from concept2robot.models.policy import Actor, Critic, ImagesLike, Instructions
 from concept2robot.trajectory import DOF, TrajectoryModel
 
 
+STAGE1_GRIPPER_COST = 0.1  # measured with the 80-task classifier, goal-only: see DDPGConfig.gripper_cost
+
+
 @dataclass
 class DDPGConfig:
     """Everything that defines a learner; saved next to checkpoints as JSON."""
@@ -81,7 +84,9 @@ class DDPGConfig:
     gripper_cost: float = 0.0  # the actor and CEM also pay gripper_cost x |gripper change| (0 .. 1): the
     # demonstrator's fingers never visibly open, so the video reward cannot see a release, and without a
     # price the gripper of a held-object task drifts open and drops what it carries (40, 86). Unlike
-    # action_cost it leaves the motion's length free.
+    # action_cost it leaves the motion's length free. 0 here (the plain learner, and what configs saved
+    # before the field existed ran with); stage 1 (SingleTaskConfig, `c2r train single`) uses
+    # STAGE1_GRIPPER_COST. It costs the tasks that must let go (105: 0.40 -> 0.00 on seed 0).
     warmup_episodes: int = 1000
     warmup_sigma: float = 0.5
     noise_sigma_start: float = 0.5

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..rewards.robot_negatives import RefineConfig
-from .ddpg import DDPGCEM, DDPGConfig
+from .ddpg import STAGE1_GRIPPER_COST, DDPGCEM, DDPGConfig
 
 EVAL_SEED_BASE = 1_000_000  # test scenes never overlap training scenes (train seeds are below this)
 VALIDATION_SEED_BASE = 2_000_000  # validation scenes (checkpoint selection) overlap neither
@@ -65,7 +65,8 @@ class SingleTaskConfig:
     # two stages); the forces stage starts from the goal stage's networks. Ignored with goal_only.
     torch_threads: int = 1  # the simulation workers use the other cores
     replay_max_bytes: int = 2 * 1024**3
-    ddpg: DDPGConfig = field(default_factory=lambda: DDPGConfig(warmup_episodes=200, noise_decay_episodes=2000))
+    ddpg: DDPGConfig = field(default_factory=lambda: DDPGConfig(warmup_episodes=200, noise_decay_episodes=2000,
+                                                                gripper_cost=STAGE1_GRIPPER_COST))
     refine: RefineConfig | None = None  # robot-domain negatives for the video classifier (off: None)
     robot_look: str = "robot"  # "hand": every frame (policy image and reward video) shows the
     # demonstrator's hand in the robot's place (sim.world.SimConfig.robot_look)

@@ -51,13 +51,13 @@ def main() -> None:
     args = ap.parse_args()
 
     from concept2robot.envs.pool import EpisodePool, Job
-    from concept2robot.learn.single_task import InitialScenes, load_policy
+    from concept2robot.learn.single_task import EVAL_SEED_BASE, InitialScenes, load_policy
     from concept2robot.rewards.reward import make_reward
     from concept2robot.trajectory import TrajectoryModel
 
     reward = make_reward("video", ckpt=args.classifier)
     action_dim = TrajectoryModel(goal_only=True).action_dim
-    seeds = [1000000 + i for i in range(args.scenes)]  # the evaluation's held-out seed range
+    seeds = [EVAL_SEED_BASE + i for i in range(args.scenes)]  # the evaluation's held-out test scenes
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() else {}
     command = (f"python benchmarks/limits_probe.py --runs {args.runs} --classifier {args.classifier} "

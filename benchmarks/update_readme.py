@@ -96,6 +96,11 @@ def yield_section(y: dict) -> list[str]:
 PAPER_SINGLE_TASK = {"40": 0.91, "42": 0.78, "86": 0.88, "87": 0.96, "93": 0.96, "94": 0.94, "104": 0.51, "105": 0.02}
 
 
+def per_seed_text(per_seed: dict) -> str:
+    """' (a, b)' for the seeds' figures when there are several, else ''."""
+    return " (" + ", ".join(fmt(v) for v in per_seed.values()) + ")" if len(per_seed) > 1 else ""
+
+
 def single_section(s: dict) -> list[str]:
     commands = sorted({e["command"] for kinds in s.values() for e in kinds.values()})
     lines = ["### Stage 1: single-task learning", "",
@@ -129,7 +134,7 @@ def single_section(s: dict) -> list[str]:
     for task, kinds in sorted(s.items(), key=lambda kv: int(kv[0])):
         for kind, e in kinds.items():
             seeds = e.get("per_seed", {})
-            per = " (" + ", ".join(fmt(v) for v in seeds.values()) + ")" if len(seeds) > 1 else ""
+            per = per_seed_text(seeds)
             curve0 = next(iter(e.get("curves", {}).values()), [])
             curve = ", ".join(f"{ep}: {sr:.2f}" for ep, sr, _ in curve0)
             paper = fmt(PAPER_SINGLE_TASK[task]) if kind == "video" and task in PAPER_SINGLE_TASK else ""
@@ -145,8 +150,7 @@ def single_section(s: dict) -> list[str]:
             elif own:
                 auc = f"- ({own['train_successes']})"
             sel = e.get("selected_per_seed", {})
-            sel_text = "" if not sel else fmt(e["selected_success"]) + (
-                " (" + ", ".join(fmt(v) for v in sel.values()) + ")" if len(sel) > 1 else "")
+            sel_text = fmt(e["selected_success"]) + per_seed_text(sel) if sel else ""
             lines.append(f"| {task} | {kind} | {fmt(e['success'])}{per} | {ref} | {sel_text} | {fmt(e['best_success'])} | {paper} | "
                          f"{e['episodes']} | {e['cpu_hours']:.2f} | {auc} | {curve} |")
     table1 = [str(t) for t in PAPER_SINGLE_TASK]

@@ -325,12 +325,13 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     scenes.close()
     state["cpu_seconds"] += time.process_time() - t_cpu0
     save(last_path)
+    selected = state.get("selected")  # runs resumed from before selection existed may lack it
     summary = {"task": cfg.task, "reward": cfg.reward, "episodes": state["episode"],
                "final_success": state["curve"][-1]["success_rate"] if state["curve"] else None,
                "best_success": state["best_success"], "curve": state["curve"],
                # the checkpoint the validation reward chose, and its test figures
-               "selected": state.get("selected"),
-               "selected_success": (state.get("selected") or {}).get("success_rate"),
+               "selected": selected,
+               "selected_success": selected["success_rate"] if selected else None,
                "main_process_cpu_hours": state["cpu_seconds"] / 3600}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary

@@ -232,6 +232,50 @@ def limits_section(f: dict) -> list[str]:
     return lines + [""]
 
 
+CEM_VARIANTS = {"64/6/0.1/best": "CEM (default)", "64/6/0.1/mean": "CEM, elite mean", "256/10/0.3/best": "CEM, wide"}
+
+
+def cem_section(f: dict) -> list[str]:
+    """cem_probe.json: one checkpoint acting with the actor alone and with actor + CEM, scene by scene."""
+    def variant(r: dict) -> str:
+        c = r["cem"]
+        return f"{c['samples']}/{c['elites']}/{c['init_sigma']}/{c.get('pick', 'best')}"
+
+    by_run: dict[str, dict[str, dict]] = {}
+    for r in f.values():
+        by_run.setdefault(r["run"], {})[variant(r)] = r
+    variants = [v for v in CEM_VARIANTS if any(v in vs for vs in by_run.values())]
+    variants += sorted({v for vs in by_run.values() for v in vs} - set(variants))
+    commands = sorted({r["command"] for r in f.values()})
+    lines = ["#### CEM at test time: the same checkpoint with and without it (`benchmarks/results/cem_probe.json`)", "",
+             "Each run's final checkpoint acts on the 20 held-out test scenes with the actor's action alone and with "
+             "actor + CEM on the critic (the paper's test-time rule; CEM as samples/elites/initial sigma/pick: the "
+             "default 64/6/0.1, `best` returning the top-scoring candidate; `elite mean` the final elite mean; "
+             "`wide` 256/10/0.3). Each CEM cell: success, then in brackets the reward the run learnt from (its "
+             "classifier's score, or the predicate for `success` runs) and on how many scenes CEM's action earned "
+             "more / less of it than the actor's (by more than 0.01), and how much CEM raised the critic's own "
+             "objective, which is what it climbs. Commands:", ""]
+    lines += [f"    {c}" for c in commands] + [""]
+    lines += ["| task | run | actor: success (reward) | " + " | ".join(CEM_VARIANTS.get(v, v) for v in variants) + " |",
+              "|---|---|---|" + "---|" * len(variants)]
+
+    def order(item):
+        r = next(iter(item[1].values()))
+        return (r["reward"] != "video", not r["goal_only"], Path(r["run"]).name.split("_", 1)[1], r["task"])
+
+    for run, vs in sorted(by_run.items(), key=order):
+        r0 = next(iter(vs.values()))
+        cells = []
+        for v in variants:
+            r = vs.get(v)
+            cells.append("" if r is None else
+                         f"{fmt(r['success_cem'])} ({fmt(r['reward_cem'], 3)}; {r['scenes_cem_ahead']}/"
+                         f"{r['scenes_cem_behind']}; Q {r['critic_gain']:+.3f})")
+        lines.append(f"| {r0['task']} | {Path(run).name.split('_', 1)[1]} | {fmt(r0['success_actor'])} "
+                     f"({fmt(r0['reward_actor'], 3)}) | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
 def tuning_section(t: dict) -> list[str]:
     lines = ["### Stage 1: the runs that chose the learner's defaults (`benchmarks/results/single_task_tuning.json`)", "",
              t["note"], "", "| task | learner | final success | best | episodes |", "|---|---|---|---|---|"]
@@ -246,7 +290,7 @@ def main() -> None:
     for name, fn in (("env.json", env_section), ("tasks_check.json", tasks_section),
                      ("classifier.json", classifier_section), ("demo_yield.json", yield_section),
                      ("fooling_probe.json", fooling_section), ("single_task.json", single_section),
-                     ("limits_probe.json", limits_section),
+                     ("limits_probe.json", limits_section), ("cem_probe.json", cem_section),
                      ("single_task_tuning.json", tuning_section)):
         data = load(name)
         if data:

@@ -84,6 +84,34 @@ def test_cem_batched_contexts_clip_and_keep_the_init():
     assert np.array_equal(b3, b4)
 
 
+def test_cem_elite_mean_resists_a_rough_critic_where_the_best_sample_overfits_it():
+    """The winner's curse: with the actor already at the true optimum and a critic that adds a rough,
+    deterministic error, the best-scoring candidate is the one the error flatters most; the elite mean
+    averages it out and stays nearer the optimum. On a clean score both picks find the optimum."""
+    dim = 7
+    lo, hi = -np.ones(dim), np.ones(dim)
+    rng = np.random.default_rng(0)
+    freq, phase = rng.standard_normal((64, dim)) * 40, rng.uniform(0, 2 * np.pi, 64)
+
+    def true(a: np.ndarray) -> np.ndarray:
+        return -(a**2).sum(-1)
+
+    def critic(a: np.ndarray) -> np.ndarray:
+        return true(a) + 0.4 * np.sin(a @ freq.T + phase).mean(-1)
+
+    picked = {pick: np.mean([true(cem_search(critic, np.zeros(dim), lo, hi, rng=np.random.default_rng(seed),
+                                             pick=pick)[0])
+                             for seed in range(20)]) for pick in ("best", "mean")}
+    assert picked["mean"] > picked["best"] + 0.002  # measured: -0.0056 vs -0.0114
+    opt = np.full(dim, 0.2)
+    for pick in ("best", "mean"):
+        a, s = cem_search(lambda c: -((c - opt) ** 2).sum(-1), np.zeros(dim), lo, hi, iterations=10, init_sigma=0.2,
+                          rng=np.random.default_rng(1), pick=pick)
+        assert np.abs(a - opt).max() < 0.08 and s == pytest.approx(-((a - opt) ** 2).sum())  # started 0.2 away
+    with pytest.raises(ValueError, match="pick"):
+        cem_search(critic, np.zeros(dim), lo, hi, pick="median")
+
+
 def test_cem_rejects_bad_arguments():
     with pytest.raises(ValueError):
         cem_search(lambda c: -c.sum(-1), np.array([np.nan, 0.0]), -np.ones(2), np.ones(2))

@@ -1,10 +1,12 @@
 """A short real stage-1 run: trains, checkpoints, resumes where it stopped, evaluates."""
 import json
 
+import numpy as np
 
 from concept2robot.cli import main
 from concept2robot.learn.ddpg import STAGE1_GRIPPER_COST
-from concept2robot.learn.single_task import SingleTaskConfig, load_policy
+from concept2robot.envs.pool import EpisodePool
+from concept2robot.learn.single_task import EVAL_SEED_BASE, InitialScenes, SingleTaskConfig, evaluate_policy, load_policy
 
 
 def test_train_resume_eval(tmp_path, capsys):
@@ -39,6 +41,18 @@ def test_train_resume_eval(tmp_path, capsys):
     assert main(["eval", "--policy", str(run), "--task", "87", "--episodes", "4", "--workers", "1", "--json"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert res["task"] == 87 and 0.0 <= res["success_rate"] <= res["reference_success_rate"] <= 1.0
+    # scene by scene (benchmarks/cem_probe.py): the per-episode record agrees with the summary, and the
+    # actor-only actions are the actor's deterministic ones on those scenes
+    scenes = InitialScenes(45)
+    with EpisodePool(workers=1, render_every=0, goal_only=learner.config.goal_only) as pool:
+        res = evaluate_policy(learner, 45, 3, pool, scenes, use_cem=False, per_episode=True)
+    per = res["per_episode"]
+    assert len(per["success"]) == len(per["reward"]) == 3
+    assert res["success_rate"] == np.mean(per["success"]) and per["reward"] == [float(x) for x in per["success"]]
+    seeds = [EVAL_SEED_BASE + i for i in range(3)]
+    expected = learner.act(scenes.images(seeds), [ckpt["instruction"]] * 3, explore=False, use_cem=False)
+    scenes.close()
+    np.testing.assert_allclose(per["actions"], expected, atol=1e-6)
 
 
 def test_changed_config_is_refused(tmp_path, capsys):

@@ -34,6 +34,7 @@ def cem_search(
     min_sigma: float = 1e-3,
     rng: np.random.Generator | None = None,
     basis: np.ndarray | None = None,
+    pick: str = "best",
 ) -> tuple[np.ndarray, np.ndarray | float]:
     """Maximise ``score_fn`` starting from ``init_action``; returns (best action, its score).
 
@@ -42,8 +43,13 @@ def cem_search(
     shape ``(M,)`` or ``(B, M)`` (higher is better; non-finite scores count as -inf). ``init_sigma`` and
     ``min_sigma`` are fractions of the half range ``(high - low) / 2`` per dimension (with ``basis``:
     the std of the coefficients, whose columns carry their own scale).
+    ``pick``: ``best`` returns the best-scoring candidate seen (never worse than the actor's action by
+    the score); ``mean`` returns the final elite mean, which averages over the elites rather than
+    trusting the single candidate whose score a noisy critic over-estimated most (the winner's curse).
     Returns ``(A,)`` and a float, or ``(B, A)`` and ``(B,)``.
     """
+    if pick not in ("best", "mean"):
+        raise ValueError(f"unknown CEM pick {pick!r}; use best or mean")
     if samples < 2 or not 1 <= elites <= samples or iterations < 1:
         raise ValueError(f"need samples >= 2, 1 <= elites <= samples, iterations >= 1; got {samples}, {elites}, {iterations}")
     rng = rng if rng is not None else np.random.default_rng()
@@ -107,6 +113,9 @@ def cem_search(
         mean = elite.mean(axis=1)
         std = np.maximum(elite.std(axis=1), floor)
 
+    if pick == "mean":
+        best_a = to_actions(mean[:, None, :])[:, 0]
+        best_s = score(best_a[:, None, :])[:, 0]
     if single:
         return best_a[0], float(best_s[0])
     return best_a, best_s

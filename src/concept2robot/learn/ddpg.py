@@ -107,6 +107,7 @@ class DDPGConfig:
     cem_elites: int = 6
     cem_iterations: int = 4
     cem_init_sigma: float = 0.1
+    cem_pick: str = "best"  # "best": the top-scoring candidate; "mean": the final elite mean (cem.py)
     replay_capacity: int = 50_000  # for the loop that builds the ReplayBuffer
     seed: int = 0
     device: str = "cpu"  # "cpu" or "cuda" (or "cuda:N")
@@ -116,6 +117,8 @@ class DDPGConfig:
             raise ValueError("actor_update_every and batch_size must be >= 1")
         if not 0 <= self.noise_sigma_end <= self.noise_sigma_start:
             raise ValueError("need 0 <= noise_sigma_end <= noise_sigma_start")
+        if self.cem_pick not in ("best", "mean"):
+            raise ValueError(f"cem_pick must be 'best' or 'mean', got {self.cem_pick!r}")
         for name in ("action_cost", "gripper_cost"):
             value = getattr(self, name)
             if not (value >= 0 and np.isfinite(value)):
@@ -309,7 +312,7 @@ class DDPGCEM:
 
             return cem_search(score, init_actions, self.low, self.high, samples=c.cem_samples, elites=c.cem_elites,
                               iterations=c.cem_iterations, init_sigma=c.cem_init_sigma, rng=self.rng,
-                              basis=self.basis)
+                              basis=self.basis, pick=c.cem_pick)
 
     @torch.no_grad()
     def q_values(self, images: ImagesLike, instructions: Instructions, actions: np.ndarray) -> np.ndarray:

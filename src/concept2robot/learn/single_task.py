@@ -139,8 +139,12 @@ class InitialScenes:
 
 
 def evaluate_policy(learner: DDPGCEM, task: int, episodes: int, pool, scenes: InitialScenes,
-                    use_cem: bool = True, reward_model=None, seed_base: int = EVAL_SEED_BASE) -> dict:
+                    use_cem: bool = True, reward_model=None, seed_base: int = EVAL_SEED_BASE,
+                    per_episode: bool = False) -> dict:
     """Success rate (and mean reward) of the deterministic policy on fixed held-out seeds.
+
+    ``per_episode``: also return ``per_episode`` = {success, reward (lists), actions (E, A) array}, for
+    scene-by-scene comparisons of two policies or two ways of acting on the same scenes.
 
     CEM samples from the learner's generator; a fixed one here makes an evaluation repeatable
     (the best checkpoint reproduces its score) and leaves the training stream untouched.
@@ -151,13 +155,14 @@ def evaluate_policy(learner: DDPGCEM, task: int, episodes: int, pool, scenes: In
 
     instruction = get_task(task).template
     seeds = [seed_base + i for i in range(episodes)]
-    successes, reference, rewards, blowups = [], [], [], 0
+    successes, reference, rewards, blowups, taken = [], [], [], 0, []
     train_rng, learner.rng = learner.rng, np.random.default_rng([seed_base, 4242])
     try:
         for start in range(0, episodes, 16):
             chunk = seeds[start:start + 16]
             images = scenes.images(chunk)
             actions = learner.act(images, [instruction] * len(chunk), explore=False, use_cem=use_cem)
+            taken.append(actions)
             results = pool.run([Job(task, s, a, keep_frames=reward_model is not None) for s, a in zip(chunk, actions)])
             successes += [r.success for r in results]
             reference += [r.record.extras.get("reference_success") for r in results]
@@ -166,10 +171,14 @@ def evaluate_policy(learner: DDPGCEM, task: int, episodes: int, pool, scenes: In
     finally:
         learner.rng = train_rng
     has_reference = all(x is not None for x in reference)
-    return {"success_rate": float(np.mean(successes)), "reward_mean": float(np.mean(rewards)),
-            "episodes": episodes, "blowups": int(blowups),
-            # the reference implementation's looser predicate (Table I tasks only), for comparison with the paper
-            "reference_success_rate": float(np.mean(reference)) if has_reference else None}
+    res = {"success_rate": float(np.mean(successes)), "reward_mean": float(np.mean(rewards)),
+           "episodes": episodes, "blowups": int(blowups),
+           # the reference implementation's looser predicate (Table I tasks only), for comparison with the paper
+           "reference_success_rate": float(np.mean(reference)) if has_reference else None}
+    if per_episode:
+        res["per_episode"] = {"success": [bool(x) for x in successes], "reward": [float(x) for x in rewards],
+                              "actions": np.concatenate(taken)}
+    return res
 
 
 def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool = True) -> dict:

@@ -1,0 +1,124 @@
+"""Does CEM at test time beat the actor alone? The same trained policies, acting both ways on the same scenes.
+
+    .venv/bin/python benchmarks/cem_probe.py --runs 'runs/bench_single/{task}_goal_only_cls80_grip_s{seed}' \
+        --tasks 40 42 86 87 93 94 104 105 --seeds 0 1 [--checkpoint last] [--scenes 20]
+
+The training-time ablation (`--no-cem` rows of single_task.json) changes the data the critic learns
+from, so it mixes CEM's search with its effect on exploration. This probe isolates the search: one
+checkpoint, the actor's deterministic action versus actor + CEM on the critic (the paper's test-time
+rule), on the evaluation's held-out test scenes. For each run it records the success rate both ways,
+the reward the run learnt from (its own classifier, or the predicate) both ways, how many scenes CEM's
+action earned more / less reward on, and how much CEM raised the critic's own objective (Q minus the
+action cost, which is what it climbs): a large critic gain with no reward gain means the critic is
+wrong where CEM looks. Results go to benchmarks/results/cem_probe.json, keyed by run name.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+TIE = 0.01  # rewards closer than this (of a 0..1 reward) count as level on a scene
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", required=True,
+                    help="run directory pattern with {task} and {seed}, e.g. runs/bench_single/{task}_goal_only_cls80_grip_s{seed}")
+    ap.add_argument("--tasks", type=int, nargs="+", required=True)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0])
+    ap.add_argument("--checkpoint", choices=["selected", "best", "last"], default="last",
+                    help="last: the final policy (the table's final success); default last")
+    ap.add_argument("--scenes", type=int, default=20, help="held-out test scenes per run")
+    ap.add_argument("--cem", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="test-time CEM settings instead of the run's: samples, elites, iterations, init_sigma, pick (best|mean)")
+    ap.add_argument("--tag", default="", help="suffix of the result keys (for --cem variants)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "cem_probe.json"))
+    args = ap.parse_args()
+
+    import torch
+
+    from concept2robot.commands.train import parse_overrides
+    from concept2robot.envs.pool import EpisodePool
+    from concept2robot.learn.single_task import (InitialScenes, SingleTaskConfig, evaluate_policy, load_policy,
+                                                 make_reward_model)
+
+    torch.set_num_threads(1)
+    out = Path(args.out)
+    result = json.loads(out.read_text()) if out.exists() else {}
+    cem = {f"cem_{k}": v for k, v in parse_overrides(args.cem).items()}
+    unknown = sorted(set(cem) - {"cem_samples", "cem_elites", "cem_iterations", "cem_init_sigma", "cem_pick"})
+    if unknown:
+        raise SystemExit(f"unknown --cem setting(s) {[k[4:] for k in unknown]}; use samples, elites, iterations, init_sigma, pick")
+    command = (f"python benchmarks/cem_probe.py --runs '{args.runs}' --tasks {' '.join(map(str, args.tasks))} "
+               f"--seeds {' '.join(map(str, args.seeds))} --checkpoint {args.checkpoint} --scenes {args.scenes}"
+               + (f" --cem {' '.join(args.cem)} --tag {args.tag}" if args.cem else ""))
+    for task in args.tasks:
+        for seed in args.seeds:
+            run = Path(args.runs.format(task=task, seed=seed))
+            if not run.exists():
+                print(f"skip {run}: no such run", flush=True)
+                continue
+            t0 = time.perf_counter()
+            learner, ckpt = load_policy(run, args.checkpoint)
+            for key, value in cem.items():
+                setattr(learner.config, key, value)
+            learner.config.__post_init__()  # the same checks as a saved config
+            cfg = SingleTaskConfig.from_dict(ckpt["config"])
+            reward_model = make_reward_model(cfg)  # the reward this run learnt from
+            scenes = InitialScenes(task, cfg.robot_look)
+            with EpisodePool(workers=args.workers, render_every=cfg.render_every, goal_only=cfg.goal_only,
+                             robot_look=cfg.robot_look) as pool:
+                ways = {name: evaluate_policy(learner, task, args.scenes, pool, scenes, use_cem=use_cem,
+                                              reward_model=reward_model, per_episode=True)
+                        for name, use_cem in (("actor", False), ("cem", True))}
+            images = scenes.images(_test_seeds(args.scenes))
+            scenes.close()
+            instr = [ckpt["instruction"]] * args.scenes
+            objective = {}
+            for name, res in ways.items():
+                acts = res["per_episode"]["actions"]
+                q = learner.q_values(images, instr, acts)
+                if learner.config.has_action_cost:
+                    q = q - learner.action_cost(torch.as_tensor(acts, dtype=torch.float32)).numpy()
+                objective[name] = q
+            free = learner.half_range > 0
+            r_actor = np.array(ways["actor"]["per_episode"]["reward"])
+            r_cem = np.array(ways["cem"]["per_episode"]["reward"])
+            row = {
+                "task": task, "seed": seed, "run": str(run), "checkpoint": ckpt["loaded_from"], "reward": cfg.reward,
+                "goal_only": cfg.goal_only, "trained_with_cem": cfg.use_cem, "scenes": args.scenes,
+                "cem": {k[4:]: getattr(learner.config, k) for k in ("cem_samples", "cem_elites", "cem_iterations",
+                                                                      "cem_init_sigma", "cem_pick")},
+                "success_actor": ways["actor"]["success_rate"], "success_cem": ways["cem"]["success_rate"],
+                "reward_actor": round(float(r_actor.mean()), 4), "reward_cem": round(float(r_cem.mean()), 4),
+                "scenes_cem_ahead": int(np.sum(r_cem > r_actor + TIE)),
+                "scenes_cem_behind": int(np.sum(r_cem < r_actor - TIE)),
+                "critic_gain": round(float(np.mean(objective["cem"] - objective["actor"])), 4),
+                # mean |CEM action - actor action| over the dimensions that can move (a goal-only action's
+                # forces cannot), as a fraction of each one's half range
+                "action_change": round(float(np.mean(np.abs(ways["cem"]["per_episode"]["actions"][:, free]
+                                                            - ways["actor"]["per_episode"]["actions"][:, free])
+                                                     / learner.half_range[free])), 4),
+                "seconds": round(time.perf_counter() - t0, 1), "command": command,
+            }
+            result[run.name + args.tag] = row
+            out.write_text(json.dumps(result, indent=1))
+            print(f"{run.name}{args.tag}: success actor {row['success_actor']:.2f} cem {row['success_cem']:.2f}; reward actor "
+                  f"{row['reward_actor']:.3f} cem {row['reward_cem']:.3f} (cem ahead on {row['scenes_cem_ahead']}, "
+                  f"behind on {row['scenes_cem_behind']} of {args.scenes}); critic gain {row['critic_gain']:+.3f}",
+                  flush=True)
+
+
+def _test_seeds(n: int) -> list[int]:
+    from concept2robot.learn.single_task import EVAL_SEED_BASE
+
+    return [EVAL_SEED_BASE + i for i in range(n)]
+
+
+if __name__ == "__main__":
+    main()

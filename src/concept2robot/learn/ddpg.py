@@ -107,7 +107,8 @@ class DDPGConfig:
     cem_elites: int = 6
     cem_iterations: int = 4
     cem_init_sigma: float = 0.1
-    cem_pick: str = "best"  # "best": the top-scoring candidate; "mean": the final elite mean (cem.py)
+    cem_pick: str = "best"  # "best": the top-scoring candidate; "mean": the final elite mean (cem.py);
+    # at test time on the Table I runs the two differ by at most a few scenes (benchmarks/cem_probe.py)
     replay_capacity: int = 50_000  # for the loop that builds the ReplayBuffer
     seed: int = 0
     device: str = "cpu"  # "cpu" or "cuda" (or "cuda:N")

@@ -63,6 +63,8 @@ def main() -> None:
                     help="DDPGConfig overrides, e.g. critic_heads=1 actor_imitation=0 (ablations)")
     ap.add_argument("--robot-look", choices=["robot", "hand"], default="robot",
                     help="hand: frames show the demonstrator's hand in the robot's place (use with --tag)")
+    ap.add_argument("--updates-per-episode", type=float, default=0.5,
+                    help="learner updates (critic steps) per training episode; 0.5 in every run before session 8")
     ap.add_argument("--no-cem", action="store_true", help="CEM off for every kind of this command (use with --tag)")
     ap.add_argument("--cache", default="data/cache20", help="decoded-frame cache of the demos (refined runs)")
     ap.add_argument("--tag", default="", help="suffix of the run directories and result keys")
@@ -102,7 +104,7 @@ def main() -> None:
                     task=task, reward=reward, classifier=classifier_arg(args.classifier) if reward != "success" else None,
                     episodes=args.episodes, seed=seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                     checkpoint_every=args.eval_every, goal_only=kind == "goal_only", use_cem=kind != "no_cem" and not args.no_cem,
-                    workers=args.workers, updates_per_episode=0.5, refine=refine, robot_look=args.robot_look,
+                    workers=args.workers, updates_per_episode=args.updates_per_episode, refine=refine, robot_look=args.robot_look,
                     ddpg=DDPGConfig(**{"warmup_episodes": args.warmup, "noise_decay_episodes": args.episodes,
                                        "batch_size": 32, "seed": seed, **ddpg_set}),
                 )

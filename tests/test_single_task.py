@@ -75,8 +75,10 @@ def test_set_overrides_reach_the_learner_and_bad_ones_are_named(tmp_path, capsys
     run = tmp_path / "run"
     base = ["train", "single", "--task", "45", "--reward", "success", "--warmup", "4", "--eval-every", "4",
             "--eval-episodes", "2", "--workers", "1", "--episodes", "4", "--json", "--out"]
-    assert main(base + [str(run), "--set", "critic_heads=3", "force_knots=0", "gripper_cost=0"]) == 0
-    learner, _ = load_policy(run, "last")
+    assert main(base + [str(run), "--set", "critic_heads=3", "force_knots=0", "gripper_cost=0",
+                        "--updates-per-episode", "3"]) == 0
+    learner, ckpt = load_policy(run, "last")
+    assert ckpt["config"]["updates_per_episode"] == 3.0
     assert learner.config.critic_heads == 3 and learner.config.force_knots == 0 and len(learner.critic.heads) == 3
     assert learner.config.gripper_cost == 0.0  # stage 1 prices the gripper by default; --set turns it off
     assert SingleTaskConfig().ddpg.gripper_cost == STAGE1_GRIPPER_COST > 0
@@ -89,3 +91,5 @@ def test_set_overrides_reach_the_learner_and_bad_ones_are_named(tmp_path, capsys
     assert "unknown DDPGConfig field" in capsys.readouterr().err
     assert main(base + [str(tmp_path / "bad2"), "--set", "critic_heads"]) == 2
     assert "KEY=VALUE" in capsys.readouterr().err
+    assert main(base + [str(tmp_path / "bad3"), "--updates-per-episode", "0"]) == 2
+    assert "updates_per_episode" in capsys.readouterr().err

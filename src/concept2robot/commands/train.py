@@ -27,6 +27,8 @@ def register(sub) -> None:
     s.add_argument("--episodes", type=int, default=2000)
     s.add_argument("--warmup", type=int, default=200, help="random-action episodes before learning")
     s.add_argument("--noise-decay", type=int, default=2000, help="episodes over which exploration noise decays")
+    s.add_argument("--updates-per-episode", type=float, default=None,
+                   help="learner updates per training episode (default: SingleTaskConfig's)")
     s.add_argument("--eval-every", type=int, default=250)
     s.add_argument("--eval-episodes", type=int, default=20)
     s.add_argument("--vision", choices=["compact", "resnet18"], default="compact")
@@ -95,6 +97,7 @@ def cmd_single(args) -> int:
         refine=RefineConfig(**refine_set) if args.refine else None, robot_look=args.robot_look,
         episodes=args.episodes, seed=args.seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
         checkpoint_every=args.eval_every, workers=args.workers, use_cem=not args.no_cem, goal_only=args.goal_only,
+        **({} if args.updates_per_episode is None else {"updates_per_episode": args.updates_per_episode}),
         ddpg=DDPGConfig.from_dict({"warmup_episodes": args.warmup, "noise_decay_episodes": args.noise_decay,
                                    "vision": args.vision, "seed": args.seed, "device": args.device,
                                    "gripper_cost": STAGE1_GRIPPER_COST, **ddpg_set}),

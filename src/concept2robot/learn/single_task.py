@@ -74,6 +74,8 @@ class SingleTaskConfig:
     def __post_init__(self) -> None:
         if self.reward_transform is None:  # resolved here, so the saved config says what was used
             self.reward_transform = "log" if self.refine is not None else "prob"
+        if not (np.isfinite(self.updates_per_episode) and self.updates_per_episode > 0):
+            raise ValueError(f"updates_per_episode must be a finite number > 0, got {self.updates_per_episode}")
 
     def to_dict(self) -> dict:
         d = asdict(self)

@@ -8,9 +8,9 @@ from, so it mixes CEM's search with its effect on exploration. This probe isolat
 checkpoint, the actor's deterministic action versus actor + CEM on the critic (the paper's test-time
 rule), on the evaluation's held-out test scenes. For each run it records the success rate both ways,
 the reward the run learnt from (its own classifier, or the predicate) both ways, how many scenes CEM's
-action earned more / less reward on, and how much CEM raised the critic's own objective (Q minus the
-action cost, which is what it climbs): a large critic gain with no reward gain means the critic is
-wrong where CEM looks. Results go to benchmarks/results/cem_probe.json, keyed by run name.
+action earned more / less reward on, and how much CEM raised the critic's estimate (the heads' mean Q
+minus the action cost; CEM itself climbs mean - k std of the heads): a large critic gain with no
+reward gain means the critic is wrong where CEM looks. Results go to benchmarks/results/cem_probe.json, keyed by run name.
 """
 from __future__ import annotations
 
@@ -76,7 +76,7 @@ def main() -> None:
                 ways = {name: evaluate_policy(learner, task, args.scenes, pool, scenes, use_cem=use_cem,
                                               reward_model=reward_model, per_episode=True)
                         for name, use_cem in (("actor", False), ("cem", True))}
-            images = scenes.images(_test_seeds(args.scenes))
+            images = scenes.images(ways["cem"]["per_episode"]["seeds"])  # the scenes both ways acted on
             scenes.close()
             instr = [ckpt["instruction"]] * args.scenes
             objective = {}
@@ -112,12 +112,6 @@ def main() -> None:
                   f"{row['reward_actor']:.3f} cem {row['reward_cem']:.3f} (cem ahead on {row['scenes_cem_ahead']}, "
                   f"behind on {row['scenes_cem_behind']} of {args.scenes}); critic gain {row['critic_gain']:+.3f}",
                   flush=True)
-
-
-def _test_seeds(n: int) -> list[int]:
-    from concept2robot.learn.single_task import EVAL_SEED_BASE
-
-    return [EVAL_SEED_BASE + i for i in range(n)]
 
 
 if __name__ == "__main__":

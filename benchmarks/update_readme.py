@@ -253,8 +253,8 @@ def cem_section(f: dict) -> list[str]:
              "default 64/6/0.1, `best` returning the top-scoring candidate; `elite mean` the final elite mean; "
              "`wide` 256/10/0.3). Each CEM cell: success, then in brackets the reward the run learnt from (its "
              "classifier's score, or the predicate for `success` runs) and on how many scenes CEM's action earned "
-             "more / less of it than the actor's (by more than 0.01), and how much CEM raised the critic's own "
-             "objective, which is what it climbs. Commands:", ""]
+             "more / less of it than the actor's (by more than 0.01), and how much CEM raised the critic's "
+             "estimate (the heads' mean Q minus the action cost; CEM climbs mean - std of the heads). Commands:", ""]
     lines += [f"    {c}" for c in commands] + [""]
     lines += ["| task | run | actor: success (reward) | " + " | ".join(CEM_VARIANTS.get(v, v) for v in variants) + " |",
               "|---|---|---|" + "---|" * len(variants)]

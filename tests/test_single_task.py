@@ -50,6 +50,7 @@ def test_train_resume_eval(tmp_path, capsys):
     assert len(per["success"]) == len(per["reward"]) == 3
     assert res["success_rate"] == np.mean(per["success"]) and per["reward"] == [float(x) for x in per["success"]]
     seeds = [EVAL_SEED_BASE + i for i in range(3)]
+    assert per["seeds"] == seeds
     expected = learner.act(scenes.images(seeds), [ckpt["instruction"]] * 3, explore=False, use_cem=False)
     scenes.close()
     np.testing.assert_allclose(per["actions"], expected, atol=1e-6)

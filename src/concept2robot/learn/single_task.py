@@ -146,7 +146,7 @@ def evaluate_policy(learner: DDPGCEM, task: int, episodes: int, pool, scenes: In
                     per_episode: bool = False) -> dict:
     """Success rate (and mean reward) of the deterministic policy on fixed held-out seeds.
 
-    ``per_episode``: also return ``per_episode`` = {success, reward (lists), actions (E, A) array}, for
+    ``per_episode``: also return ``per_episode`` = {seeds, success, reward (lists), actions (E, A) array}, for
     scene-by-scene comparisons of two policies or two ways of acting on the same scenes.
 
     CEM samples from the learner's generator; a fixed one here makes an evaluation repeatable
@@ -179,7 +179,7 @@ def evaluate_policy(learner: DDPGCEM, task: int, episodes: int, pool, scenes: In
            # the reference implementation's looser predicate (Table I tasks only), for comparison with the paper
            "reference_success_rate": float(np.mean(reference)) if has_reference else None}
     if per_episode:
-        res["per_episode"] = {"success": [bool(x) for x in successes], "reward": [float(x) for x in rewards],
+        res["per_episode"] = {"seeds": seeds, "success": [bool(x) for x in successes], "reward": [float(x) for x in rewards],
                               "actions": np.concatenate(taken)}
     return res
 

@@ -99,6 +99,7 @@ def main() -> None:
             fidelity = dict(prev.get("own_episodes", {}))
             references = dict(prev.get("reference_per_seed", {}))
             selected = dict(prev.get("selected_per_seed", {}))
+            code = dict(prev.get("code_per_seed", {}))
             for seed in args.seeds:
                 cfg = SingleTaskConfig(
                     task=task, reward=reward, classifier=classifier_arg(args.classifier) if reward != "success" else None,
@@ -118,6 +119,8 @@ def main() -> None:
                     seconds += summary["curve"][-1]["wall_s"] if already and summary["curve"] else time.perf_counter() - t0
                 fidelity[str(seed)] = own_episode_fidelity(run_dir)
                 finals[str(seed)] = summary["final_success"]
+                if not finished or str(seed) not in code:
+                    code[str(seed)] = code_version() if not finished else "unknown (finished before it was recorded)"
                 if summary.get("selected_success") is not None:  # the checkpoint the validation reward chose
                     selected[str(seed)] = summary["selected_success"]
                 bests[str(seed)] = summary["best_success"]
@@ -133,6 +136,8 @@ def main() -> None:
                 "overrides": overrides,
                 "command": command,
             }
+            entry["code_per_seed"] = code  # the commit each seed's run trained with (seeds run before
+            # this was recorded have none)
             if selected:
                 entry["selected_per_seed"] = selected
                 entry["selected_success"] = float(np.mean(list(selected.values())))
@@ -143,6 +148,21 @@ def main() -> None:
             result.setdefault(str(task), {})[key] = entry
             out.write_text(json.dumps(result, indent=1))
             print(f"task {task} {key}: success {entry['success']:.2f} over seeds {sorted(finals)}", flush=True)
+
+
+def code_version() -> str:
+    """The commit of src/ this run trained with (``-dirty``: with uncommitted changes there), or "unknown"."""
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "src"], cwd=root, capture_output=True,
+                               text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("-dirty" if dirty else "")
 
 
 if __name__ == "__main__":

@@ -324,7 +324,8 @@ class DDPGCEM:
 
     # --- learning ---------------------------------------------------------------------------------
     def update(self, batch: Batch | Mapping[str, Any]) -> dict[str, float]:
-        """One critic step (MSE to reward) and, every ``actor_update_every``-th call, one actor step.
+        """One critic step (MSE to reward) and, every ``actor_update_every``-th call, one actor step
+        (taken first, on the critic before this call's critic step).
 
         ``batch``: a replay :class:`Batch` or a mapping with ``images`` (uint8 (B, H, W, 3)),
         ``instructions`` (B strings or TokenFeatures), ``actions`` (B, A), ``rewards`` (B,).
@@ -343,25 +344,17 @@ class DDPGCEM:
             raise ValueError("update() got non-finite actions or rewards")
 
         self.critic.train()
-        q_all = self.critic.q_heads(self.critic.embed(img, tf), a)  # (B, K)
-        critic_loss = F.mse_loss(q_all, r[:, None].expand_as(q_all))
-        q = q_all.mean(-1)
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        if c.grad_clip_norm:
-            nn.utils.clip_grad_norm_(self.critic.parameters(), c.grad_clip_norm)
-        self.critic_opt.step()
-        self.critic_steps += 1
-        out = {"critic_loss": float(critic_loss.detach()), "q_mean": float(q.detach().mean()), "reward_mean": float(r.mean())}
-
-        if self.critic_steps % c.actor_update_every == 0:
+        # One pass of the critic's image and text branches serves both steps: the actor climbs the
+        # critic as it is before this step's critic update (its branch output, detached), and the
+        # critic then regresses the reward. Why: recomputing the branch for the actor cost a sixth of
+        # an update (benchmarks/learner_speed.py).
+        emb = self.critic.embed(img, tf)
+        out: dict[str, float] = {}
+        if (self.critic_steps + 1) % c.actor_update_every == 0:
             self.actor.train()
             with _frozen(self.critic):
-                # The critic's state branch does not depend on the actor: run it without a graph.
-                with torch.no_grad():
-                    emb = self.critic.embed(img, tf)
                 a_pi, pre = self.actor.from_embedding(self.actor.encoder(img, tf), return_preact=True)
-                q_pi = self.critic.q_from_embedding(emb, a_pi, c.critic_pessimism)
+                q_pi = self.critic.q_from_embedding(emb.detach(), a_pi, c.critic_pessimism)
                 objective = q_pi - self.action_cost(a_pi) if c.has_action_cost else q_pi
                 actor_loss = -objective.mean()
                 if c.actor_imitation:
@@ -384,6 +377,16 @@ class DDPGCEM:
             self.actor_steps += 1
             out["actor_loss"] = float(actor_loss.detach())
             out["actor_q"] = float(q_pi.detach().mean())
+
+        q_all = self.critic.q_heads(emb, a)  # (B, K)
+        critic_loss = F.mse_loss(q_all, r[:, None].expand_as(q_all))
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        if c.grad_clip_norm:
+            nn.utils.clip_grad_norm_(self.critic.parameters(), c.grad_clip_norm)
+        self.critic_opt.step()
+        self.critic_steps += 1
+        out.update(critic_loss=float(critic_loss.detach()), q_mean=float(q_all.detach().mean()), reward_mean=float(r.mean()))
         return out
 
     # --- checkpoints ------------------------------------------------------------------------------

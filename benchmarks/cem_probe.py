@@ -79,13 +79,14 @@ def main() -> None:
             images = scenes.images(ways["cem"]["per_episode"]["seeds"])  # the scenes both ways acted on
             scenes.close()
             instr = [ckpt["instruction"]] * args.scenes
-            objective = {}
+            mean_q, objective = {}, {}
             for name, res in ways.items():
                 acts = res["per_episode"]["actions"]
                 q = learner.q_values(images, instr, acts)
                 if learner.config.has_action_cost:
                     q = q - learner.action_cost(torch.as_tensor(acts, dtype=torch.float32)).numpy()
-                objective[name] = q
+                mean_q[name] = q
+                objective[name] = learner.objective_values(images, instr, acts)
             free = learner.half_range > 0
             r_actor = np.array(ways["actor"]["per_episode"]["reward"])
             r_cem = np.array(ways["cem"]["per_episode"]["reward"])
@@ -98,7 +99,10 @@ def main() -> None:
                 "reward_actor": round(float(r_actor.mean()), 4), "reward_cem": round(float(r_cem.mean()), 4),
                 "scenes_cem_ahead": int(np.sum(r_cem > r_actor + TIE)),
                 "scenes_cem_behind": int(np.sum(r_cem < r_actor - TIE)),
-                "critic_gain": round(float(np.mean(objective["cem"] - objective["actor"])), 4),
+                # the heads' mean Q minus the action cost, CEM's action over the actor's
+                "critic_gain": round(float(np.mean(mean_q["cem"] - mean_q["actor"])), 4),
+                # what CEM climbs (mean - k std - cost, DDPGCEM.objective): > 0 unless the search failed
+                "objective_gain": round(float(np.mean(objective["cem"] - objective["actor"])), 4),
                 # mean |CEM action - actor action| over the dimensions that can move (a goal-only action's
                 # forces cannot), as a fraction of each one's half range
                 "action_change": round(float(np.mean(np.abs(ways["cem"]["per_episode"]["actions"][:, free]
@@ -110,7 +114,8 @@ def main() -> None:
             out.write_text(json.dumps(result, indent=1))
             print(f"{run.name}{args.tag}: success actor {row['success_actor']:.2f} cem {row['success_cem']:.2f}; reward actor "
                   f"{row['reward_actor']:.3f} cem {row['reward_cem']:.3f} (cem ahead on {row['scenes_cem_ahead']}, "
-                  f"behind on {row['scenes_cem_behind']} of {args.scenes}); critic gain {row['critic_gain']:+.3f}",
+                  f"behind on {row['scenes_cem_behind']} of {args.scenes}); critic gain {row['critic_gain']:+.3f}, "
+                  f"objective gain {row['objective_gain']:+.3f}",
                   flush=True)
 
 

@@ -254,7 +254,8 @@ def cem_section(f: dict) -> list[str]:
              "`wide` 256/10/0.3). Each CEM cell: success, then in brackets the reward the run learnt from (its "
              "classifier's score, or the predicate for `success` runs) and on how many scenes CEM's action earned "
              "more / less of it than the actor's (by more than 0.01), and how much CEM raised the critic's "
-             "estimate (the heads' mean Q minus the action cost; CEM climbs mean - std of the heads). Commands:", ""]
+             "estimate (Q: the heads' mean Q minus the action cost; objective, for probes run since it was recorded: "
+             "what CEM climbs, mean - std of the heads minus the cost, `DDPGCEM.objective`). Commands:", ""]
     lines += [f"    {c}" for c in commands] + [""]
     lines += ["| task | run | actor: success (reward) | " + " | ".join(CEM_VARIANTS.get(v, v) for v in variants) + " |",
               "|---|---|---|" + "---|" * len(variants)]
@@ -270,7 +271,8 @@ def cem_section(f: dict) -> list[str]:
             r = vs.get(v)
             cells.append("" if r is None else
                          f"{fmt(r['success_cem'])} ({fmt(r['reward_cem'], 3)}; {r['scenes_cem_ahead']}/"
-                         f"{r['scenes_cem_behind']}; Q {r['critic_gain']:+.3f})")
+                         f"{r['scenes_cem_behind']}; Q {r['critic_gain']:+.3f}"
+                         + (f", objective {r['objective_gain']:+.3f}" if "objective_gain" in r else "") + ")")
         lines.append(f"| {r0['task']} | {Path(run).name.split('_', 1)[1]} | {fmt(r0['success_actor'])} "
                      f"({fmt(r0['reward_actor'], 3)}) | " + " | ".join(cells) + " |")
     return lines + [""]

@@ -255,6 +255,23 @@ def test_act_warmup_noise_cem_and_bounds(enc):
     assert np.all(cem >= LOW) and np.all(cem <= HIGH)
 
 
+def test_cem_climbs_the_learners_objective_pessimism_and_costs_included(enc):
+    """CEM's returned score is DDPGCEM.objective of the action it returns (mean - k std of the heads,
+    minus the action and gripper costs), and it never scores below the actor's own action."""
+    learner = DDPGCEM(_config(critic_heads=3, critic_pessimism=1.0, action_cost=0.2, gripper_cost=0.1,
+                              warmup_episodes=0), enc)
+    rng = np.random.default_rng(1)
+    img = rng.integers(0, 256, (3, 24, 32, 3), dtype=np.uint8)
+    ins = [I0, I1, I0]
+    greedy = learner.act(img, ins, explore=False, use_cem=False)
+    best, score = learner.cem(img, ins, greedy.astype(np.float64))
+    assert np.allclose(score, learner.objective_values(img, ins, best), atol=1e-5)
+    actor_obj = learner.objective_values(img, ins, greedy)
+    assert np.all(score >= actor_obj - 1e-5)
+    # the objective is not the plain mean Q: with 3 heads and costs on they must differ
+    assert not np.allclose(actor_obj, learner.q_values(img, ins, greedy), atol=1e-4)
+
+
 def test_goal_only_learner_never_moves_the_forces(enc):
     learner = DDPGCEM(_config(goal_only=True, warmup_episodes=2), enc)
     img = np.zeros((2, 24, 32, 3), np.uint8)

@@ -305,15 +305,25 @@ class DDPGCEM:
             emb = self.critic.embed(self._images(images), self._tokens(instructions))
 
             def score(cands: np.ndarray) -> np.ndarray:
-                t = torch.from_numpy(cands.astype(np.float32)).to(self.device)
-                q = self.critic.q_from_embedding(emb, t, c.critic_pessimism)
-                if c.has_action_cost:
-                    q = q - self.action_cost(t)
-                return q.float().cpu().numpy()
+                return self.objective(emb, torch.from_numpy(cands.astype(np.float32)).to(self.device)).float().cpu().numpy()
 
             return cem_search(score, init_actions, self.low, self.high, samples=c.cem_samples, elites=c.cem_elites,
                               iterations=c.cem_iterations, init_sigma=c.cem_init_sigma, rng=self.rng,
                               basis=self.basis, pick=c.cem_pick)
+
+    def objective(self, embedding: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """What the actor and CEM maximise: the critic heads' mean - ``critic_pessimism`` x their std,
+        minus the action cost. ``embedding`` (B, 384) from ``critic.embed``; actions (B, A) -> (B,) or
+        candidates (B, M, A) -> (B, M)."""
+        q = self.critic.q_from_embedding(embedding, actions, self.config.critic_pessimism)
+        return q - self.action_cost(actions) if self.config.has_action_cost else q
+
+    @torch.no_grad()
+    def objective_values(self, images: ImagesLike, instructions: Instructions, actions: np.ndarray) -> np.ndarray:
+        """:meth:`objective` (B,) of given actions in their contexts (for probes and evaluation)."""
+        with _frozen(self.critic):
+            a = torch.as_tensor(np.asarray(actions, np.float32), device=self.device)
+            return self.objective(self.critic.embed(self._images(images), self._tokens(instructions)), a).float().cpu().numpy()
 
     @torch.no_grad()
     def q_values(self, images: ImagesLike, instructions: Instructions, actions: np.ndarray) -> np.ndarray:
@@ -354,8 +364,7 @@ class DDPGCEM:
             self.actor.train()
             with _frozen(self.critic):
                 a_pi, pre = self.actor.from_embedding(self.actor.encoder(img, tf), return_preact=True)
-                q_pi = self.critic.q_from_embedding(emb.detach(), a_pi, c.critic_pessimism)
-                objective = q_pi - self.action_cost(a_pi) if c.has_action_cost else q_pi
+                objective = self.objective(emb.detach(), a_pi)
                 actor_loss = -objective.mean()
                 if c.actor_imitation:
                     # how much better the replayed action did, by the same objective
@@ -376,7 +385,7 @@ class DDPGCEM:
             self.actor_opt.step()
             self.actor_steps += 1
             out["actor_loss"] = float(actor_loss.detach())
-            out["actor_q"] = float(q_pi.detach().mean())
+            out["actor_q"] = float(objective.detach().mean())  # the objective the actor climbs
 
         q_all = self.critic.q_heads(emb, a)  # (B, K)
         critic_loss = F.mse_loss(q_all, r[:, None].expand_as(q_all))

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from concept2robot.learn.ddpg import DDPGCEM, DDPGConfig
+from concept2robot.provenance import code_version
 
 RESULTS = Path(__file__).resolve().parent / "results" / "learner_speed.json"
 INSTRUCTION = "Moving something closer to something"
@@ -71,7 +72,7 @@ def main() -> None:
     for vision in args.vision:
         for threads in args.threads:
             row = measure(vision, not args.forces, threads, args.steps, args.batch_size, args.rollout_batch)
-            row.update(command=command, cpu=platform.processor() or platform.machine(), torch=torch.__version__)
+            row.update(command=command, code=code_version(), cpu=platform.processor() or platform.machine(), torch=torch.__version__)
             key = f"{vision}_{'goal_only' if not args.forces else 'forces'}_t{threads}{('_' + args.tag) if args.tag else ''}"
             result[key] = row
             print(f"{key}: {row['update_ms']} ms per update ({row['updates_per_s']}/s), "

@@ -73,6 +73,7 @@ def main() -> None:
     args = ap.parse_args()
 
     from concept2robot.commands.train import classifier_arg, parse_overrides, split_overrides
+    from concept2robot.provenance import code_version
     from concept2robot.learn.ddpg import DDPGConfig
     from concept2robot.learn.single_task import SingleTaskConfig, train_single
     from concept2robot.rewards.robot_negatives import RefineConfig
@@ -148,21 +149,6 @@ def main() -> None:
             result.setdefault(str(task), {})[key] = entry
             out.write_text(json.dumps(result, indent=1))
             print(f"task {task} {key}: success {entry['success']:.2f} over seeds {sorted(finals)}", flush=True)
-
-
-def code_version() -> str:
-    """The commit of src/ this run trained with (``-dirty``: with uncommitted changes there), or "unknown"."""
-    import subprocess
-
-    root = Path(__file__).resolve().parent.parent
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
-                              check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "src"], cwd=root, capture_output=True,
-                               text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return head + ("-dirty" if dirty else "")
 
 
 if __name__ == "__main__":

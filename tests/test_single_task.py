@@ -1,5 +1,6 @@
 """A short real stage-1 run: trains, checkpoints, resumes where it stopped, evaluates."""
 import json
+import re
 
 import numpy as np
 
@@ -22,6 +23,8 @@ def test_train_resume_eval(tmp_path, capsys):
     second = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert second["episodes"] == 32 and len(second["curve"]) == 2
     assert [c["episode"] for c in second["curve"]] == [16, 32]
+    # which code trained it: this checkout's commit (the tests run from a git checkout)
+    assert re.fullmatch(r"[0-9a-f]{7,}(-dirty)?", second["code_version"]), second["code_version"]
     learner, ckpt = load_policy(run, "last")
     assert ckpt["state"]["stage"] == "forces" and learner.episodes == 32
     # the selected checkpoint is the evaluation with the highest validation reward (first of ties),

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..provenance import code_version
 from ..rewards.robot_negatives import RefineConfig
 from .ddpg import STAGE1_GRIPPER_COST, DDPGCEM, DDPGConfig
 
@@ -344,7 +345,8 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                # the checkpoint the validation reward chose, and its test figures
                "selected": selected,
                "selected_success": selected["success_rate"] if selected else None,
-               "main_process_cpu_hours": state["cpu_seconds"] / 3600}
+               "main_process_cpu_hours": state["cpu_seconds"] / 3600,
+               "code_version": code_version()}  # the commit that finished the run (resumed runs: the last)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 

@@ -41,6 +41,25 @@ def env_section(env: dict) -> list[str]:
     return lines + [""]
 
 
+def learner_speed_section(f: dict) -> list[str]:
+    """learner_speed.json: ms per DDPG+CEM update and per acting call, by code version."""
+    commands = sorted({r["command"] for r in f.values()})
+    lines = ["### Learner throughput (`benchmarks/results/learner_speed.json`)", "",
+             "Milliseconds per learner update (one critic step, and an actor step every "
+             f"{next(iter(f.values()))['actor_update_every']}nd) on a replay batch of random 120x160 images, and per "
+             "acting call with CEM for a rollout batch, on this machine's CPU (a shared 2-core VM: repeated runs "
+             "of one version differ by up to 30 %, so versions are compared on runs interleaved in one sitting). "
+             "Code: the commit measured. Commands:", ""]
+    lines += [f"    {c}" for c in commands] + [""]
+    lines += ["| key | code | vision | action | threads | batch | ms per update | updates/s | act + CEM ms (batch) |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for key, r in f.items():
+        lines.append(f"| {key} | {r.get('code', '-')} | {r['vision']} | {'goal only' if r['goal_only'] else '350-d'} | "
+                     f"{r['threads']} | {r['batch_size']} | {r['update_ms']:.0f} | {r['updates_per_s']:.2f} | "
+                     f"{r['act_with_cem_ms']:.0f} ({r['rollout_batch']}) |")
+    return lines + [""]
+
+
 def tasks_section(check: dict) -> list[str]:
     rows = check["tasks"]
     ok = sum(r["oracle_success"] >= 0.9 for r in rows)
@@ -289,7 +308,8 @@ def tuning_section(t: dict) -> list[str]:
 
 def main() -> None:
     parts = []
-    for name, fn in (("env.json", env_section), ("tasks_check.json", tasks_section),
+    for name, fn in (("env.json", env_section), ("learner_speed.json", learner_speed_section),
+                     ("tasks_check.json", tasks_section),
                      ("classifier.json", classifier_section), ("demo_yield.json", yield_section),
                      ("fooling_probe.json", fooling_section), ("single_task.json", single_section),
                      ("limits_probe.json", limits_section), ("cem_probe.json", cem_section),

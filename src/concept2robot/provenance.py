@@ -8,12 +8,12 @@ _SRC = Path(__file__).resolve().parent
 
 
 def code_version() -> str:
-    """Short commit of the checkout this package runs from, ``-dirty`` when its ``src/`` has uncommitted
-    changes; ``"unknown"`` outside a git checkout (an installed wheel) or without git."""
+    """Short commit of the checkout this package runs from, ``-dirty`` when tracked files of the package have
+    uncommitted changes; ``"unknown"`` outside a git checkout (an installed wheel) or without git."""
     try:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=_SRC, capture_output=True, text=True,
                               check=True, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "."], cwd=_SRC, capture_output=True,
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "."], cwd=_SRC, capture_output=True,
                                text=True, check=True, timeout=10).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown"

@@ -111,6 +111,7 @@ def main() -> None:
                                        "batch_size": 32, "seed": seed, **ddpg_set}),
                 )
                 t0 = time.perf_counter()
+                started_code = code_version()  # before training: src/ may change while it runs
                 run_dir = Path(args.runs) / f"{task}_{kind}{suffix}_s{seed}"
                 finished = (run_dir / "summary.json").exists() and str(seed) in finals
                 already = (run_dir / "summary.json").exists()
@@ -121,7 +122,7 @@ def main() -> None:
                 fidelity[str(seed)] = own_episode_fidelity(run_dir)
                 finals[str(seed)] = summary["final_success"]
                 if not finished or str(seed) not in code:
-                    code[str(seed)] = code_version() if not finished else "unknown (finished before it was recorded)"
+                    code[str(seed)] = started_code if not finished else "unknown (finished before it was recorded)"
                 if summary.get("selected_success") is not None:  # the checkpoint the validation reward chose
                     selected[str(seed)] = summary["selected_success"]
                 bests[str(seed)] = summary["best_success"]

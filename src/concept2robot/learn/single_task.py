@@ -196,6 +196,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     from .replay import ReplayBuffer
 
     out = Path(out)
+    started_code = code_version()  # now: the checkout may change while the run goes on
     out.mkdir(parents=True, exist_ok=True)
     spec = get_task(cfg.task)
     cfg.ddpg.goal_only = cfg.goal_only
@@ -346,7 +347,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                "selected": selected,
                "selected_success": selected["success_rate"] if selected else None,
                "main_process_cpu_hours": state["cpu_seconds"] / 3600,
-               "code_version": code_version()}  # the commit that finished the run (resumed runs: the last)
+               "code_version": started_code}  # the commit this call ran (a resumed run: its last leg's)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 

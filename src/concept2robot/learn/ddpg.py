@@ -378,25 +378,25 @@ class DDPGCEM:
                 if c.actor_force_penalty and not c.goal_only:
                     forces = a_pi[:, DOF:] / self._half_range_t[DOF:]
                     actor_loss = actor_loss + c.actor_force_penalty * forces.pow(2).mean()
-                self.actor_opt.zero_grad(set_to_none=True)
-                actor_loss.backward()
-            if c.grad_clip_norm:
-                nn.utils.clip_grad_norm_(self.actor.parameters(), c.grad_clip_norm)
-            self.actor_opt.step()
+                self._step(self.actor_opt, self.actor, actor_loss)
             self.actor_steps += 1
             out["actor_loss"] = float(actor_loss.detach())
             out["actor_q"] = float(objective.detach().mean())  # the objective the actor climbs
 
         q_all = self.critic.q_heads(emb, a)  # (B, K)
         critic_loss = F.mse_loss(q_all, r[:, None].expand_as(q_all))
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        if c.grad_clip_norm:
-            nn.utils.clip_grad_norm_(self.critic.parameters(), c.grad_clip_norm)
-        self.critic_opt.step()
+        self._step(self.critic_opt, self.critic, critic_loss)
         self.critic_steps += 1
         out.update(critic_loss=float(critic_loss.detach()), q_mean=float(q_all.detach().mean()), reward_mean=float(r.mean()))
         return out
+
+    def _step(self, optimiser: torch.optim.Optimizer, module: nn.Module, loss: torch.Tensor) -> None:
+        """One gradient step of ``module`` on ``loss``, its gradient norm clipped to ``grad_clip_norm``."""
+        optimiser.zero_grad(set_to_none=True)
+        loss.backward()
+        if self.config.grad_clip_norm:
+            nn.utils.clip_grad_norm_(module.parameters(), self.config.grad_clip_norm)
+        optimiser.step()
 
     # --- checkpoints ------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

@@ -79,14 +79,11 @@ def main() -> None:
             images = scenes.images(ways["cem"]["per_episode"]["seeds"])  # the scenes both ways acted on
             scenes.close()
             instr = [ckpt["instruction"]] * args.scenes
-            mean_q, objective = {}, {}
-            for name, res in ways.items():
-                acts = res["per_episode"]["actions"]
-                q = learner.q_values(images, instr, acts)
-                if learner.config.has_action_cost:
-                    q = q - learner.action_cost(torch.as_tensor(acts, dtype=torch.float32)).numpy()
-                mean_q[name] = q
-                objective[name] = learner.objective_values(images, instr, acts)
+            # the heads' mean minus the cost (pessimism 0), and what CEM climbs (mean - k std - cost)
+            mean_q = {name: learner.objective_values(images, instr, res["per_episode"]["actions"], pessimism=0.0)
+                      for name, res in ways.items()}
+            objective = {name: learner.objective_values(images, instr, res["per_episode"]["actions"])
+                         for name, res in ways.items()}
             free = learner.half_range > 0
             r_actor = np.array(ways["actor"]["per_episode"]["reward"])
             r_cem = np.array(ways["cem"]["per_episode"]["reward"])

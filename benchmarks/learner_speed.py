@@ -46,10 +46,11 @@ def measure(vision: str, goal_only: bool, threads: int, steps: int, batch_size: 
     act_images = images[:rollout_batch]
     act_tokens = learner.language.encode([INSTRUCTION] * rollout_batch)
     learner.act(act_images, act_tokens, explore=True)
+    act_calls = max(3, steps // 4)
     t0 = time.perf_counter()
-    for _ in range(max(3, steps // 4)):
+    for _ in range(act_calls):
         learner.act(act_images, act_tokens, explore=True)
-    act_ms = (time.perf_counter() - t0) / max(3, steps // 4) * 1000
+    act_ms = (time.perf_counter() - t0) / act_calls * 1000
     return {"vision": vision, "goal_only": goal_only, "threads": threads, "batch_size": batch_size,
             "update_ms": round(update_ms, 1), "updates_per_s": round(1000 / update_ms, 2),
             "rollout_batch": rollout_batch, "act_with_cem_ms": round(act_ms, 1),

@@ -121,8 +121,10 @@ def main() -> None:
                     seconds += summary["curve"][-1]["wall_s"] if already and summary["curve"] else time.perf_counter() - t0
                 fidelity[str(seed)] = own_episode_fidelity(run_dir)
                 finals[str(seed)] = summary["final_success"]
-                if not finished or str(seed) not in code:
-                    code[str(seed)] = started_code if not finished else "unknown (finished before it was recorded)"
+                if not finished:
+                    code[str(seed)] = started_code
+                else:
+                    code.setdefault(str(seed), "unknown (finished before it was recorded)")
                 if summary.get("selected_success") is not None:  # the checkpoint the validation reward chose
                     selected[str(seed)] = summary["selected_success"]
                 bests[str(seed)] = summary["best_success"]

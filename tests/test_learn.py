@@ -270,6 +270,10 @@ def test_cem_climbs_the_learners_objective_pessimism_and_costs_included(enc):
     assert np.all(score >= actor_obj - 1e-5)
     # the objective is not the plain mean Q: with 3 heads and costs on they must differ
     assert not np.allclose(actor_obj, learner.q_values(img, ins, greedy), atol=1e-4)
+    # pessimism 0: the heads' mean minus the costs (what cem_probe reports as critic_gain)
+    cost = learner.action_cost(torch.as_tensor(greedy)).numpy()
+    np.testing.assert_allclose(learner.objective_values(img, ins, greedy, pessimism=0.0),
+                               learner.q_values(img, ins, greedy) - cost, atol=1e-5)
 
 
 def test_goal_only_learner_never_moves_the_forces(enc):

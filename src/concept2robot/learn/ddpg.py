@@ -311,19 +311,22 @@ class DDPGCEM:
                               iterations=c.cem_iterations, init_sigma=c.cem_init_sigma, rng=self.rng,
                               basis=self.basis, pick=c.cem_pick)
 
-    def objective(self, embedding: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """What the actor and CEM maximise: the critic heads' mean - ``critic_pessimism`` x their std,
-        minus the action cost. ``embedding`` (B, 384) from ``critic.embed``; actions (B, A) -> (B,) or
-        candidates (B, M, A) -> (B, M)."""
-        q = self.critic.q_from_embedding(embedding, actions, self.config.critic_pessimism)
+    def objective(self, embedding: torch.Tensor, actions: torch.Tensor, pessimism: float | None = None) -> torch.Tensor:
+        """What the actor and CEM maximise: the critic heads' mean - ``pessimism`` (default
+        ``critic_pessimism``) x their std, minus the action cost. ``embedding`` (B, 384) from
+        ``critic.embed``; actions (B, A) -> (B,) or candidates (B, M, A) -> (B, M)."""
+        k = self.config.critic_pessimism if pessimism is None else pessimism
+        q = self.critic.q_from_embedding(embedding, actions, k)
         return q - self.action_cost(actions) if self.config.has_action_cost else q
 
     @torch.no_grad()
-    def objective_values(self, images: ImagesLike, instructions: Instructions, actions: np.ndarray) -> np.ndarray:
+    def objective_values(self, images: ImagesLike, instructions: Instructions, actions: np.ndarray,
+                         pessimism: float | None = None) -> np.ndarray:
         """:meth:`objective` (B,) of given actions in their contexts (for probes and evaluation)."""
         with _frozen(self.critic):
             a = torch.as_tensor(np.asarray(actions, np.float32), device=self.device)
-            return self.objective(self.critic.embed(self._images(images), self._tokens(instructions)), a).float().cpu().numpy()
+            emb = self.critic.embed(self._images(images), self._tokens(instructions))
+            return self.objective(emb, a, pessimism).float().cpu().numpy()
 
     @torch.no_grad()
     def q_values(self, images: ImagesLike, instructions: Instructions, actions: np.ndarray) -> np.ndarray:

@@ -52,7 +52,7 @@ class SingleTaskConfig:
     seed: int = 0
     rollout_batch: int = 8
     updates_per_episode: float = 2.0  # learner updates per training episode. The benchmark's rows ran 0.5
-    # (`--updates-per-episode`); 2 learnt task 40 (0.00 -> 0.90, two seeds) at 2.2x the wall time
+    # (`--updates-per-episode`); 2 learnt task 40 (0.00 -> 0.80, three seeds) at about 1.9x the wall time
     eval_every: int = 250
     eval_episodes: int = 20
     select_episodes: int = 20  # validation scenes scored by the reward model at each evaluation, to

@@ -1,16 +1,20 @@
 """Stage-1 learning curves per task and reward; writes benchmarks/results/single_task.json.
 
     .venv/bin/python benchmarks/single_task_bench.py --tasks 40 42 86 87 93 94 104 105 \
-        --rewards video success goal_only --episodes 1200 --seeds 0 1 --classifier runs/cls20/compact.pt
+        --rewards video success goal_only --seeds 0 1
 
-Each (task, kind, seed) trains one policy with `train_single` (runs/bench_single/<task>_<kind>[_tag]_s<seed>),
-evaluated every --eval-every episodes on --eval-episodes held-out scenes by the task's success predicate.
-Kinds: "video" / "image" / "success" name the reward; "goal_only" is the H1 ablation with the video
-reward; "no_cem" the video reward with CEM switched off (training and test); "refined" the video
-reward with the classifier refined on the policy's own episodes (robot-domain negatives, log
-transform; `--set refine.every=50` etc. change it). The JSON maps
+With no other option every run is what `c2r train single --task T [--reward success] [--goal-only]`
+gives with its defaults (the shipped classifier, 1000 episodes, stage1_ddpg_config, 2 learner
+updates per episode), and its rows are keyed by the kind alone ("video", "success", "goal_only"):
+the README's headline. Each (task, kind, seed) trains one policy with `train_single`
+(runs/bench_single/<task>_<kind>[_tag]_s<seed>), evaluated every --eval-every episodes on
+--eval-episodes held-out scenes by the task's success predicate. Kinds: "video" / "image" /
+"success" name the reward; "goal_only" is the H1 ablation with the video reward; "no_cem" the video
+reward with CEM switched off (training and test); "refined" the video reward with the classifier
+refined on the policy's own episodes (robot-domain negatives, log transform; `--set refine.every=50`
+etc. change it). Any other setting needs a --tag. The JSON maps
 task -> kind[+tag] -> {success (mean final over seeds), best_success, per_seed, episodes, cpu_hours,
-curves}; a later command with more seeds adds to an entry of the same budget and overrides.
+curves, settings}; a later command with more seeds adds to an entry of the same settings.
 Interrupted runs resume from their last checkpoint when the command is repeated.
 """
 from __future__ import annotations
@@ -21,6 +25,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from concept2robot.learn.single_task import SingleTaskConfig, stage1_ddpg_config, train_single
 
 
 def own_episode_fidelity(run_dir: Path) -> dict:
@@ -47,15 +53,22 @@ def own_episode_fidelity(run_dir: Path) -> dict:
             "reward_mean_failure": round(float(r[~ok].mean()), 3) if n_neg else None}
 
 
+def default_settings(kind: str) -> dict:
+    """The settings of a row keyed by its kind alone: what `c2r train single` does by default."""
+    return {"episodes": 1000, "warmup": 150, "updates_per_episode": SingleTaskConfig.updates_per_episode,
+            "eval_every": 250, "eval_episodes": 20, "robot_look": "robot", "use_cem": kind != "no_cem",
+            "classifier": None if kind == "success" else ["builtin"], "set": {}}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--tasks", type=int, nargs="+", default=[45, 93])
     ap.add_argument("--rewards", nargs="+", default=["video", "success", "goal_only"])
-    ap.add_argument("--episodes", type=int, default=1200)
+    ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--warmup", type=int, default=150)
-    ap.add_argument("--eval-every", type=int, default=200)
+    ap.add_argument("--eval-every", type=int, default=250)
     ap.add_argument("--eval-episodes", type=int, default=20)
-    ap.add_argument("--classifier", nargs="+", default=["runs/cls20/compact.pt"],
+    ap.add_argument("--classifier", nargs="+", default=["builtin"],
                     help="one checkpoint, or several for an ensemble reward (geometric mean; use with --tag)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
     ap.add_argument("--workers", type=int, default=2)
@@ -63,10 +76,11 @@ def main() -> None:
                     help="DDPGConfig overrides, e.g. critic_heads=1 actor_imitation=0 (ablations)")
     ap.add_argument("--robot-look", choices=["robot", "hand"], default="robot",
                     help="hand: frames show the demonstrator's hand in the robot's place (use with --tag)")
-    ap.add_argument("--updates-per-episode", type=float, default=0.5,
-                    help="learner updates (critic steps) per training episode; 0.5 in every run before session 8")
+    ap.add_argument("--updates-per-episode", type=float, default=SingleTaskConfig.updates_per_episode,
+                    help="learner updates (critic steps) per training episode; 0.5 in the rows without _u2 "
+                         "from before session 10")
     ap.add_argument("--no-cem", action="store_true", help="CEM off for every kind of this command (use with --tag)")
-    ap.add_argument("--cache", default="data/cache20", help="decoded-frame cache of the demos (refined runs)")
+    ap.add_argument("--cache", default="data/cache78", help="decoded-frame cache of the demos (refined runs)")
     ap.add_argument("--tag", default="", help="suffix of the run directories and result keys")
     ap.add_argument("--runs", default="runs/bench_single")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "single_task.json"))
@@ -74,8 +88,6 @@ def main() -> None:
 
     from concept2robot.commands.train import classifier_arg, parse_overrides, split_overrides
     from concept2robot.provenance import code_version
-    from concept2robot.learn.ddpg import DDPGConfig
-    from concept2robot.learn.single_task import SingleTaskConfig, train_single
     from concept2robot.rewards.robot_negatives import RefineConfig
 
     overrides = parse_overrides(args.set)
@@ -92,23 +104,30 @@ def main() -> None:
             reward = "video" if kind in ("goal_only", "no_cem", "refined") else kind
             refine = RefineConfig(**{"cache_dir": args.cache, **refine_set}) if kind == "refined" else None
             key = kind + suffix
+            settings = {"episodes": args.episodes, "warmup": args.warmup, "updates_per_episode": args.updates_per_episode,
+                        "eval_every": args.eval_every, "eval_episodes": args.eval_episodes,
+                        "robot_look": args.robot_look, "use_cem": kind != "no_cem" and not args.no_cem,
+                        "classifier": None if reward == "success" else args.classifier, "set": overrides}
+            if not args.tag and settings != default_settings(kind):
+                raise SystemExit(f"{kind}: settings other than c2r train single's defaults need a --tag, so "
+                                 f"that the row {kind!r} keeps meaning the defaults")
             prev = result.get(str(task), {}).get(key, {})
-            if prev.get("episodes") != args.episodes or prev.get("overrides", {}) != overrides:
-                prev = {}  # another budget or learner: start the entry afresh
+            if prev.get("settings") != settings:
+                prev = {}  # another budget, learner or reward: start the entry afresh
             finals, bests = dict(prev.get("per_seed", {})), dict(prev.get("best_per_seed", {}))
             curves, seconds = dict(prev.get("curves", {})), prev.get("cpu_hours", 0.0) * 3600 / 2
             fidelity = dict(prev.get("own_episodes", {}))
             references = dict(prev.get("reference_per_seed", {}))
             selected = dict(prev.get("selected_per_seed", {}))
             code = dict(prev.get("code_per_seed", {}))
+            classifiers = dict(prev.get("classifier_per_seed", {}))
             for seed in args.seeds:
                 cfg = SingleTaskConfig(
                     task=task, reward=reward, classifier=classifier_arg(args.classifier) if reward != "success" else None,
                     episodes=args.episodes, seed=seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                     checkpoint_every=args.eval_every, goal_only=kind == "goal_only", use_cem=kind != "no_cem" and not args.no_cem,
                     workers=args.workers, updates_per_episode=args.updates_per_episode, refine=refine, robot_look=args.robot_look,
-                    ddpg=DDPGConfig(**{"warmup_episodes": args.warmup, "noise_decay_episodes": args.episodes,
-                                       "batch_size": 32, "seed": seed, **ddpg_set}),
+                    ddpg=stage1_ddpg_config(args.episodes, **{"warmup_episodes": args.warmup, "seed": seed, **ddpg_set}),
                 )
                 t0 = time.perf_counter()
                 started_code = code_version()  # before training: src/ may change while it runs
@@ -121,6 +140,8 @@ def main() -> None:
                     seconds += summary["curve"][-1]["wall_s"] if already and summary["curve"] else time.perf_counter() - t0
                 fidelity[str(seed)] = own_episode_fidelity(run_dir)
                 finals[str(seed)] = summary["final_success"]
+                if settings["classifier"]:
+                    classifiers.setdefault(str(seed), " ".join(settings["classifier"]))
                 if not finished:
                     code[str(seed)] = started_code
                 else:
@@ -137,11 +158,13 @@ def main() -> None:
                 "per_seed": finals, "best_per_seed": bests, "episodes": args.episodes,
                 # wall time of the runs on the 2-core machine, times the 2 cores they keep busy
                 "cpu_hours": round(2 * seconds / 3600, 3), "curves": curves, "own_episodes": fidelity,
-                "overrides": overrides,
+                "overrides": overrides, "settings": settings,
                 "command": command,
             }
             entry["code_per_seed"] = code  # the commit each seed's run trained with (seeds run before
             # this was recorded have none)
+            if classifiers:  # rows moved under a plain key kept their first seeds' full-precision original
+                entry["classifier_per_seed"] = classifiers
             if selected:
                 entry["selected_per_seed"] = selected
                 entry["selected_success"] = float(np.mean(list(selected.values())))

@@ -120,19 +120,69 @@ def per_seed_text(per_seed: dict) -> str:
     return " (" + ", ".join(fmt(v) for v in per_seed.values()) + ")" if len(per_seed) > 1 else ""
 
 
+HEADLINE_KINDS = ("video", "goal_only", "success")  # rows keyed by the kind alone: c2r train single's defaults
+
+
+def headline_section(s: dict) -> list[str]:
+    """The 8 Table I tasks under `c2r train single`'s defaults, one column per reward, against the paper."""
+    tasks = [t for t in PAPER_SINGLE_TASK if any(k in s.get(t, {}) for k in HEADLINE_KINDS)]
+    if not tasks:
+        return []
+    lines = ["What `c2r train single --task T [--goal-only | --reward success] --seed S` gives with its defaults "
+             "(the shipped 80-task classifier `builtin` and the paper's robot look, 1000 episodes, 2 learner "
+             "updates per episode, gripper cost 0.1, CEM in training and test; `video` learns goal-only for the "
+             "first 500 episodes, then goal and forces): final success on 20 held-out scenes by the task's own "
+             "predicate, per seed, and in brackets the mean by the reference implementation's looser predicate. "
+             "Rows `video`, `goal_only` and `success` of the table below; CPU hours per run in the last column. "
+             "Seeds run before these were the defaults used `runs/cls80/compact.pt`, the full-precision "
+             "original of `builtin` (rewards differ by < 1e-3; `classifier_per_seed` in the JSON), and their "
+             "commands below still spell the defaults out (`--set gripper_cost=0.1 --updates-per-episode 2.0 "
+             "--tag cls80_grip_u2`, the rows' names then).", "",
+             "| task | paper | video | goal_only | success | CPU hours per run (video / goal_only / success) |",
+             "|---|---|---|---|---|---|"]
+    means: dict[str, list[float]] = {k: [] for k in HEADLINE_KINDS}
+    ref_means: dict[str, list[float]] = {k: [] for k in HEADLINE_KINDS}
+    for t in tasks:
+        cells, hours = [], []
+        for k in HEADLINE_KINDS:
+            e = s[t].get(k)
+            if e is None:
+                cells.append("")
+                hours.append("-")
+                continue
+            seeds = ", ".join(fmt(v) for v in e["per_seed"].values())
+            ref = f" [{fmt(e['reference_success'])}]" if e.get("reference_success") is not None else ""
+            cells.append(f"{fmt(e['success'])} ({seeds}){ref}")
+            hours.append(f"{e['cpu_hours'] / max(1, len(e['per_seed'])):.2f}")
+            means[k].append(e["success"])
+            if e.get("reference_success") is not None:
+                ref_means[k].append(e["reference_success"])
+        lines.append(f"| {t} | {fmt(PAPER_SINGLE_TASK[t])} | " + " | ".join(cells) + f" | {' / '.join(hours)} |")
+    mean_cells = [(f"{fmt(sum(v) / len(v))} over {len(v)}"
+                   + (f" [{fmt(sum(r) / len(r))} over {len(r)}]" if r else "")) if v else ""
+                  for v, r in zip(means.values(), ref_means.values())]
+    lines.append(f"| mean | {fmt(sum(PAPER_SINGLE_TASK.values()) / len(PAPER_SINGLE_TASK), 3)} over 8 | "
+                 + " | ".join(mean_cells) + " | |")
+    return lines + [""]
+
+
 def single_section(s: dict) -> list[str]:
     commands = sorted({e["command"] for kinds in s.values() for e in kinds.values()})
-    lines = ["### Stage 1: single-task learning", "",
-             "Success rate of the deterministic policy (actor + CEM) on 20 held-out scenes at the end of training "
+    lines = ["### Stage 1: single-task learning", ""] + headline_section(s) + [
+             "All runs. Success rate of the deterministic policy (actor + CEM) on 20 held-out scenes at the end of training "
              "(mean over seeds; per seed in brackets), by the task's success predicate. `video` learns from the "
              "classifier's score only, `success` from the predicate (H3), `goal_only` is the video reward without "
-             "forces (H1), `no_cem` the video reward with CEM off, `refined*` the video reward with the classifier "
+             "forces (H1), `no_cem` the video reward with CEM off. A row named by its reward alone (`video`, "
+             "`goal_only`, `success`) ran `c2r train single`'s defaults (above). Every row with a suffix is an "
+             "earlier setting or an ablation and, unless its suffix says otherwise, ran 0.5 learner updates per "
+             "episode, no gripper cost and the 20-task classifier `runs/cls20` (`_cls20v2` on 93 and 94, whose "
+             "start had changed; `_u05`: a success-reward row of that setting). Suffixes: `refined*`: the video reward with the classifier "
              "refined during training on the policy's own episodes as negatives of the task's class (`c2r train single "
              "--refine`; `_dann` adds hand-vs-robot feature alignment and no negatives, `_fast` refines twice as often on "
              "the newest 150 episodes; own-episode AUC then uses the final refined classifier). A `_hand` suffix: "
              "the robot painted as the demonstrator in every frame (`--robot-look hand`); `_h5`: 5 critic heads, "
              "pessimism 2; `_no_cem`: CEM off (`--no-cem`); `_bg`: the classifier trained with outlier exposure on "
-             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`; every other row 0.5); `_3k`: 3000 episodes; `_fpen`: `actor_force_penalty=1.0`; `_ens`: an ensemble reward, the geometric "
+             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`, now the default); `_3k`: 3000 episodes; `_fpen`: `actor_force_penalty=1.0`; `_ens`: an ensemble reward, the geometric "
              "mean of `runs/cls20`'s and `runs/cls20v2`'s task-class probability (`--classifier A B`); `_cls80`: the classifier of all 80 "
              "tasks (`runs/cls80`, shipped as `--classifier builtin`). Paper: the single-task experts of Table I. "
              "CPU hours = wall time x 2 cores. *Own-episode AUC*: how well the reward ranked the learner's own "
@@ -156,7 +206,7 @@ def single_section(s: dict) -> list[str]:
             per = per_seed_text(seeds)
             curve0 = next(iter(e.get("curves", {}).values()), [])
             curve = ", ".join(f"{ep}: {sr:.2f}" for ep, sr, _ in curve0)
-            paper = fmt(PAPER_SINGLE_TASK[task]) if kind == "video" and task in PAPER_SINGLE_TASK else ""
+            paper = fmt(PAPER_SINGLE_TASK[task]) if kind == "video" and task in PAPER_SINGLE_TASK else ""  # the defaults' row
             if kind == "video" and task in PAPER_SINGLE_TASK:
                 video.append(e["success"])
                 if e.get("reference_success") is not None:

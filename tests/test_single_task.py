@@ -7,7 +7,8 @@ import numpy as np
 from concept2robot.cli import main
 from concept2robot.learn.ddpg import STAGE1_GRIPPER_COST
 from concept2robot.envs.pool import EpisodePool
-from concept2robot.learn.single_task import EVAL_SEED_BASE, InitialScenes, SingleTaskConfig, evaluate_policy, load_policy
+from concept2robot.learn.single_task import (EVAL_SEED_BASE, InitialScenes, SingleTaskConfig, evaluate_policy,
+                                             load_policy, stage1_ddpg_config)
 
 
 def test_train_resume_eval(tmp_path, capsys):
@@ -19,7 +20,12 @@ def test_train_resume_eval(tmp_path, capsys):
     assert first["episodes"] == 16
     for name in ("config.json", "last.pt", "best.pt", "selected.pt", "replay.npz", "metrics.jsonl"):
         assert (run / name).exists(), name
+    saved = json.loads((run / "config.json").read_text())
+    # c2r train single's defaults are stage 1's measured configuration, the noise decaying over the run
+    assert saved["ddpg"] == stage1_ddpg_config(16, warmup_episodes=8).to_dict()
+    assert saved["updates_per_episode"] == SingleTaskConfig().updates_per_episode
     assert main(args + ["--episodes", "32"]) == 0  # resumes, does not restart
+    assert json.loads((run / "config.json").read_text())["ddpg"]["noise_decay_episodes"] == 32
     second = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert second["episodes"] == 32 and len(second["curve"]) == 2
     assert [c["episode"] for c in second["curve"]] == [16, 32]
@@ -71,7 +77,7 @@ def test_changed_config_is_refused(tmp_path, capsys):
 def test_missing_checkpoint_and_classifier_errors(tmp_path, capsys):
     assert main(["eval", "--policy", str(tmp_path / "nothing"), "--episodes", "2"]) == 2
     assert "no checkpoint" in capsys.readouterr().err
-    assert main(["train", "single", "--task", "93", "--reward", "video", "--out", str(tmp_path / "r")]) == 2
+    assert main(["train", "single", "--task", "93", "--reward", "image", "--out", str(tmp_path / "r")]) == 2
     assert "needs --classifier" in capsys.readouterr().err
 
 

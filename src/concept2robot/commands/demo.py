@@ -50,8 +50,7 @@ def cmd_demo(args) -> int:
     from ..demos.generate import DemoConfig, generate
     from ..demos.video_io import write_video
     from ..envs.pool import EpisodePool, Job
-    from ..learn.ddpg import STAGE1_GRIPPER_COST, DDPGConfig
-    from ..learn.single_task import InitialScenes, SingleTaskConfig, load_policy, train_single
+    from ..learn.single_task import InitialScenes, SingleTaskConfig, load_policy, stage1_ddpg_config, train_single
     from ..rewards.training import evaluate_classifier, train_classifier
     from .bench import reference_style_episode, run_episodes
 
@@ -99,8 +98,7 @@ def cmd_demo(args) -> int:
                            eval_every=every, eval_episodes=20, checkpoint_every=every,
                            workers=args.workers, updates_per_episode=0.5, robot_look=args.robot_look,
                            goal_only=not args.forces,
-                           ddpg=DDPGConfig(warmup_episodes=min(150, args.episodes // 4), batch_size=32,
-                                           noise_decay_episodes=args.episodes, gripper_cost=STAGE1_GRIPPER_COST))
+                           ddpg=stage1_ddpg_config(args.episodes, warmup_episodes=min(150, args.episodes // 4)))
     summary = train_single(cfg, run)
     report["stage1"] = {k: summary[k] for k in ("final_success", "selected_success", "best_success", "episodes", "curve")}
 

@@ -11,7 +11,8 @@ def register(sub) -> None:
     s.add_argument("--task", required=True)
     s.add_argument("--reward", choices=["video", "image", "success"], default="video")
     s.add_argument("--classifier", nargs="+", default=None, metavar="CKPT",
-                   help="classifier checkpoint for the video / image reward; several: an ensemble (see --ensemble)")
+                   help="classifier checkpoint for the video / image reward; several: an ensemble (see --ensemble); "
+                        "default for the video reward: builtin, the shipped classifier of all 80 tasks")
     s.add_argument("--ensemble", choices=["geomean", "min", "mean"], default="geomean",
                    help="how several classifiers' task-class probabilities combine (a motion must fool all of them)")
     s.add_argument("--reward-transform", choices=["prob", "sigmoid", "log"], default=None,
@@ -24,9 +25,11 @@ def register(sub) -> None:
                         "so the classifier scores videos like the ones it learnt from")
     s.add_argument("--goal-only", action="store_true", help="H1 ablation: goal only, no forces")
     s.add_argument("--no-cem", action="store_true", help="act with the actor alone (ablation)")
-    s.add_argument("--episodes", type=int, default=2000)
-    s.add_argument("--warmup", type=int, default=200, help="random-action episodes before learning")
-    s.add_argument("--noise-decay", type=int, default=2000, help="episodes over which exploration noise decays")
+    s.add_argument("--episodes", type=int, default=None,
+                   help="training episodes (default: 1000, the budget of the README's stage-1 figures)")
+    s.add_argument("--warmup", type=int, default=None, help="random-action episodes before learning (default: 150)")
+    s.add_argument("--noise-decay", type=int, default=None,
+                   help="episodes over which exploration noise decays (default: --episodes)")
     s.add_argument("--updates-per-episode", type=float, default=None,
                    help="learner updates per training episode (default: SingleTaskConfig's)")
     s.add_argument("--eval-every", type=int, default=250)
@@ -82,8 +85,7 @@ def classifier_arg(paths: list[str] | None) -> str | list[str] | None:
 
 
 def cmd_single(args) -> int:
-    from ..learn.ddpg import STAGE1_GRIPPER_COST, DDPGConfig
-    from ..learn.single_task import SingleTaskConfig, train_single
+    from ..learn.single_task import STAGE1_EPISODES, SingleTaskConfig, stage1_ddpg_config, train_single
     from ..rewards.robot_negatives import RefineConfig
     from ..tasks.registry import get_task
 
@@ -91,16 +93,19 @@ def cmd_single(args) -> int:
     ddpg_set, refine_set = split_overrides(args.set)
     if refine_set and not args.refine:
         raise ValueError("refine.* settings need --refine")
+    episodes = STAGE1_EPISODES if args.episodes is None else args.episodes
+    schedule = {k: v for k, v in (("warmup_episodes", args.warmup), ("noise_decay_episodes", args.noise_decay))
+                if v is not None}
+    classifier = args.classifier or (["builtin"] if args.reward == "video" else None)
     cfg = SingleTaskConfig(
-        task=task, reward=args.reward, classifier=classifier_arg(args.classifier), ensemble_combine=args.ensemble,
+        task=task, reward=args.reward, classifier=classifier_arg(classifier), ensemble_combine=args.ensemble,
         reward_transform=args.reward_transform,
         refine=RefineConfig(**refine_set) if args.refine else None, robot_look=args.robot_look,
-        episodes=args.episodes, seed=args.seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+        episodes=episodes, seed=args.seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
         checkpoint_every=args.eval_every, workers=args.workers, use_cem=not args.no_cem, goal_only=args.goal_only,
         **({} if args.updates_per_episode is None else {"updates_per_episode": args.updates_per_episode}),
-        ddpg=DDPGConfig.from_dict({"warmup_episodes": args.warmup, "noise_decay_episodes": args.noise_decay,
-                                   "vision": args.vision, "seed": args.seed, "device": args.device,
-                                   "gripper_cost": STAGE1_GRIPPER_COST, **ddpg_set}),
+        ddpg=stage1_ddpg_config(episodes, **{**schedule, "vision": args.vision, "seed": args.seed,
+                                             "device": args.device, **ddpg_set}),
     )
     summary = train_single(cfg, args.out, progress=not args.json)
     if args.json:

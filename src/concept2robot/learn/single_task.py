@@ -37,6 +37,19 @@ from .ddpg import STAGE1_GRIPPER_COST, DDPGCEM, DDPGConfig
 EVAL_SEED_BASE = 1_000_000  # test scenes never overlap training scenes (train seeds are below this)
 VALIDATION_SEED_BASE = 2_000_000  # validation scenes (checkpoint selection) overlap neither
 CHECKPOINTS = ("selected", "best", "last")
+STAGE1_EPISODES = 1000  # the budget of the measured stage-1 runs (benchmarks/results/single_task.json)
+
+
+def stage1_ddpg_config(episodes: int = STAGE1_EPISODES, **fields) -> DDPGConfig:
+    """The learner of stage 1's measured runs, for a run of ``episodes`` episodes.
+
+    150 random warm-up episodes, exploration noise decaying over the whole run, batch 32 and the
+    gripper cost; ``fields`` override any DDPGConfig field. `c2r train single`, the benchmark and the
+    demo all start here, so the README's figures are what the command's defaults give.
+    """
+    base = {"warmup_episodes": 150, "noise_decay_episodes": episodes, "batch_size": 32,
+            "gripper_cost": STAGE1_GRIPPER_COST}
+    return DDPGConfig.from_dict({**base, **fields})
 
 
 @dataclass
@@ -48,11 +61,11 @@ class SingleTaskConfig:
     ensemble_combine: str = "geomean"  # "geomean", "min" or "mean" (only with several classifiers)
     reward_transform: str | None = None  # "prob", "sigmoid" (the reference's sigmoid(174 p - 2)) or "log";
     # None: "log" with refinement (the refined classifier is confident either way), else "prob"
-    episodes: int = 2000
+    episodes: int = STAGE1_EPISODES
     seed: int = 0
     rollout_batch: int = 8
-    updates_per_episode: float = 2.0  # learner updates per training episode. The benchmark's rows ran 0.5
-    # (`--updates-per-episode`); 2 learnt task 40 (0.00 -> 0.80, three seeds) at about 1.9x the wall time
+    updates_per_episode: float = 2.0  # learner updates per training episode. The benchmark's rows before
+    # session 10 ran 0.5; 2 learnt task 40 (0.00 -> 0.80, three seeds) at about 1.9x the wall time
     eval_every: int = 250
     eval_episodes: int = 20
     select_episodes: int = 20  # validation scenes scored by the reward model at each evaluation, to
@@ -67,8 +80,8 @@ class SingleTaskConfig:
     # two stages); the forces stage starts from the goal stage's networks. Ignored with goal_only.
     torch_threads: int = 1  # the simulation workers use the other cores
     replay_max_bytes: int = 2 * 1024**3
-    ddpg: DDPGConfig = field(default_factory=lambda: DDPGConfig(warmup_episodes=200, noise_decay_episodes=2000,
-                                                                gripper_cost=STAGE1_GRIPPER_COST))
+    ddpg: DDPGConfig = field(default_factory=stage1_ddpg_config)  # for the default episodes; with
+    # another budget pass stage1_ddpg_config(episodes), so the noise decays over the whole run
     refine: RefineConfig | None = None  # robot-domain negatives for the video classifier (off: None)
     robot_look: str = "robot"  # "hand": every frame (policy image and reward video) shows the
     # demonstrator's hand in the robot's place (sim.world.SimConfig.robot_look)
@@ -208,6 +221,8 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     if cfg_path.exists():
         saved = SingleTaskConfig.from_dict(json.loads(cfg_path.read_text())).to_dict()  # fields added since: defaults
         mine = cfg.to_dict()
+        for d in (saved, mine):  # the budget may grow on resume; the noise then decays over the new one
+            d["ddpg"] = {k: v for k, v in d["ddpg"].items() if k != "noise_decay_episodes"}
         diff = {k for k in mine if k not in ("episodes", "workers") and saved.get(k) != mine[k]}
         if diff:
             raise ValueError(f"{out} holds a run with a different config ({sorted(diff)}); use another --out "

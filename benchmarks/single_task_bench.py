@@ -123,9 +123,9 @@ def main() -> None:
             classifiers = dict(prev.get("classifier_per_seed", {}))
             for seed in args.seeds:
                 cfg = SingleTaskConfig(
-                    task=task, reward=reward, classifier=classifier_arg(args.classifier) if reward != "success" else None,
+                    task=task, reward=reward, classifier=classifier_arg(settings["classifier"]),
                     episodes=args.episodes, seed=seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-                    checkpoint_every=args.eval_every, goal_only=kind == "goal_only", use_cem=kind != "no_cem" and not args.no_cem,
+                    checkpoint_every=args.eval_every, goal_only=kind == "goal_only", use_cem=settings["use_cem"],
                     workers=args.workers, updates_per_episode=args.updates_per_episode, refine=refine, robot_look=args.robot_look,
                     ddpg=stage1_ddpg_config(args.episodes, **{"warmup_episodes": args.warmup, "seed": seed, **ddpg_set}),
                 )

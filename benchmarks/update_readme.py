@@ -324,7 +324,9 @@ def cem_section(f: dict) -> list[str]:
              "classifier's score, or the predicate for `success` runs) and on how many scenes CEM's action earned "
              "more / less of it than the actor's (by more than 0.01), and how much CEM raised the critic's "
              "estimate (Q: the heads' mean Q minus the action cost; objective, for probes run since it was recorded: "
-             "what CEM climbs, mean - std of the heads minus the cost, `DDPGCEM.objective`). Commands:", ""]
+             "what CEM climbs, mean - std of the heads minus the cost, `DDPGCEM.objective`). Runs are named by "
+             "their directories: `video_s1` is seed 1 of the stage-1 table's `video` row, and `*_cls80_grip_u2*` "
+             "are the runs of its `goal_only` / `video` rows from before those were the defaults. Commands:", ""]
     lines += [f"    {c}" for c in commands] + [""]
     lines += ["| task | run | actor: success (reward) | " + " | ".join(CEM_VARIANTS.get(v, v) for v in variants) + " |",
               "|---|---|---|" + "---|" * len(variants)]

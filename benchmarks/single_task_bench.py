@@ -133,11 +133,11 @@ def main() -> None:
                 started_code = code_version()  # before training: src/ may change while it runs
                 run_dir = Path(args.runs) / f"{task}_{kind}{suffix}_s{seed}"
                 finished = (run_dir / "summary.json").exists() and str(seed) in finals
-                already = (run_dir / "summary.json").exists()
                 summary = train_single(cfg, run_dir, progress=True)
                 if not finished:  # re-running a finished seed only refreshes its figures
-                    # a run finished earlier but missing from the JSON: its own last wall-clock figure
-                    seconds += summary["curve"][-1]["wall_s"] if already and summary["curve"] else time.perf_counter() - t0
+                    # the run's own wall clock, over all its legs (an interrupted and resumed run, or one
+                    # finished earlier but missing from the JSON); runs from before it was kept: this leg's
+                    seconds += summary.get("wall_hours", 0.0) * 3600 or time.perf_counter() - t0
                 fidelity[str(seed)] = own_episode_fidelity(run_dir)
                 finals[str(seed)] = summary["final_success"]
                 if settings["classifier"]:

@@ -29,6 +29,9 @@ def test_train_resume_eval(tmp_path, capsys):
     second = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert second["episodes"] == 32 and len(second["curve"]) == 2
     assert [c["episode"] for c in second["curve"]] == [16, 32]
+    # the wall clock adds up over both legs of the resumed run
+    assert 0 < first["curve"][0]["wall_s"] == second["curve"][0]["wall_s"] < second["curve"][1]["wall_s"]
+    assert second["wall_hours"] * 3600 >= second["curve"][1]["wall_s"]
     # which code trained it: this checkout's commit (the tests run from a git checkout)
     assert re.fullmatch(r"[0-9a-f]{7,}(-dirty)?", second["code_version"]), second["code_version"]
     learner, ckpt = load_policy(run, "last")

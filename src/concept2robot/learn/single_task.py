@@ -243,11 +243,13 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
             raise ValueError("refine (robot-domain negatives) needs one video or image classifier reward, "
                              f"not --reward {cfg.reward} with {cfg.classifier!r}")
         refiner = ClassifierRefiner(reward_model, cfg.refine, capacity=replay.capacity, seed=cfg.seed)
-    state = {"episode": 0, "best_success": -1.0, "curve": [], "cpu_seconds": 0.0,
+    state = {"episode": 0, "best_success": -1.0, "curve": [], "cpu_seconds": 0.0, "wall_seconds": 0.0,
              "stage": "goal" if switch_at > 0 else "forces", "selected": None}
     if last_path.exists():
         ckpt = torch.load(last_path, map_location="cpu", weights_only=False)
         state = ckpt["state"]
+        # runs from before the total was kept: their last leg's figure
+        state.setdefault("wall_seconds", state["curve"][-1]["wall_s"] if state["curve"] else 0.0)
         learner = build_learner(cfg, state["stage"])
         learner.load_state_dict(ckpt["learner"])
         if replay_path.exists():
@@ -326,8 +328,11 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                                           reward_model, seed_base=VALIDATION_SEED_BASE)
                     ev["validation_reward"] = val["reward_mean"]
                 state["cpu_seconds"] += time.process_time() - t_cpu0
-                t_cpu0 = time.process_time()
-                ev.update(episode=ep, wall_s=time.perf_counter() - t_wall0)
+                # over every leg of a resumed run (the work after the last checkpoint of an interrupted
+                # leg is redone, and counted once)
+                state["wall_seconds"] = state.get("wall_seconds", 0.0) + time.perf_counter() - t_wall0
+                t_cpu0, t_wall0 = time.process_time(), time.perf_counter()
+                ev.update(episode=ep, wall_s=state["wall_seconds"])
                 state["curve"].append(ev)
                 tb.add_scalar("eval/success", ev["success_rate"], ep)
                 tb.add_scalar("eval/reward", ev["reward_mean"], ep)
@@ -353,6 +358,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     tb.close()
     scenes.close()
     state["cpu_seconds"] += time.process_time() - t_cpu0
+    state["wall_seconds"] = state.get("wall_seconds", 0.0) + time.perf_counter() - t_wall0
     save(last_path)
     selected = state.get("selected")  # runs resumed from before selection existed may lack it
     summary = {"task": cfg.task, "reward": cfg.reward, "episodes": state["episode"],
@@ -362,6 +368,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                "selected": selected,
                "selected_success": selected["success_rate"] if selected else None,
                "main_process_cpu_hours": state["cpu_seconds"] / 3600,
+               "wall_hours": state["wall_seconds"] / 3600,  # every leg of a resumed run
                "code_version": started_code}  # the commit this call ran (a resumed run: its last leg's)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary

@@ -26,7 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from concept2robot.learn.single_task import SingleTaskConfig, stage1_ddpg_config, train_single
+from concept2robot.learn.single_task import STAGE1_EPISODES, SingleTaskConfig, stage1_ddpg_config, train_single
+
+DEFAULTS = SingleTaskConfig()  # c2r train single's defaults, which the plain rows must match
 
 
 def own_episode_fidelity(run_dir: Path) -> dict:
@@ -55,8 +57,9 @@ def own_episode_fidelity(run_dir: Path) -> dict:
 
 def default_settings(kind: str) -> dict:
     """The settings of a row keyed by its kind alone: what `c2r train single` does by default."""
-    return {"episodes": 1000, "warmup": 150, "updates_per_episode": SingleTaskConfig.updates_per_episode,
-            "eval_every": 250, "eval_episodes": 20, "robot_look": "robot", "use_cem": kind != "no_cem",
+    return {"episodes": STAGE1_EPISODES, "warmup": DEFAULTS.ddpg.warmup_episodes,
+            "updates_per_episode": DEFAULTS.updates_per_episode, "eval_every": DEFAULTS.eval_every,
+            "eval_episodes": DEFAULTS.eval_episodes, "robot_look": DEFAULTS.robot_look, "use_cem": kind != "no_cem",
             "classifier": None if kind == "success" else ["builtin"], "set": {}}
 
 
@@ -64,10 +67,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--tasks", type=int, nargs="+", default=[45, 93])
     ap.add_argument("--rewards", nargs="+", default=["video", "success", "goal_only"])
-    ap.add_argument("--episodes", type=int, default=1000)
-    ap.add_argument("--warmup", type=int, default=150)
-    ap.add_argument("--eval-every", type=int, default=250)
-    ap.add_argument("--eval-episodes", type=int, default=20)
+    ap.add_argument("--episodes", type=int, default=STAGE1_EPISODES)
+    ap.add_argument("--warmup", type=int, default=DEFAULTS.ddpg.warmup_episodes)
+    ap.add_argument("--eval-every", type=int, default=DEFAULTS.eval_every)
+    ap.add_argument("--eval-episodes", type=int, default=DEFAULTS.eval_episodes)
     ap.add_argument("--classifier", nargs="+", default=["builtin"],
                     help="one checkpoint, or several for an ensemble reward (geometric mean; use with --tag)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
@@ -76,7 +79,7 @@ def main() -> None:
                     help="DDPGConfig overrides, e.g. critic_heads=1 actor_imitation=0 (ablations)")
     ap.add_argument("--robot-look", choices=["robot", "hand"], default="robot",
                     help="hand: frames show the demonstrator's hand in the robot's place (use with --tag)")
-    ap.add_argument("--updates-per-episode", type=float, default=SingleTaskConfig.updates_per_episode,
+    ap.add_argument("--updates-per-episode", type=float, default=DEFAULTS.updates_per_episode,
                     help="learner updates (critic steps) per training episode; 0.5 in the rows without _u2 "
                          "from before session 10")
     ap.add_argument("--no-cem", action="store_true", help="CEM off for every kind of this command (use with --tag)")

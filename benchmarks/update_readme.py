@@ -206,7 +206,7 @@ def single_section(s: dict) -> list[str]:
             per = per_seed_text(seeds)
             curve0 = next(iter(e.get("curves", {}).values()), [])
             curve = ", ".join(f"{ep}: {sr:.2f}" for ep, sr, _ in curve0)
-            paper = fmt(PAPER_SINGLE_TASK[task]) if kind == "video" and task in PAPER_SINGLE_TASK else ""  # the defaults' row
+            paper = fmt(PAPER_SINGLE_TASK[task]) if kind == "video" and task in PAPER_SINGLE_TASK else ""
             if kind == "video" and task in PAPER_SINGLE_TASK:
                 video.append(e["success"])
                 if e.get("reference_success") is not None:

@@ -330,7 +330,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                 state["cpu_seconds"] += time.process_time() - t_cpu0
                 # over every leg of a resumed run (the work after the last checkpoint of an interrupted
                 # leg is redone, and counted once)
-                state["wall_seconds"] = state.get("wall_seconds", 0.0) + time.perf_counter() - t_wall0
+                state["wall_seconds"] += time.perf_counter() - t_wall0
                 t_cpu0, t_wall0 = time.process_time(), time.perf_counter()
                 ev.update(episode=ep, wall_s=state["wall_seconds"])
                 state["curve"].append(ev)
@@ -358,7 +358,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     tb.close()
     scenes.close()
     state["cpu_seconds"] += time.process_time() - t_cpu0
-    state["wall_seconds"] = state.get("wall_seconds", 0.0) + time.perf_counter() - t_wall0
+    state["wall_seconds"] += time.perf_counter() - t_wall0
     save(last_path)
     selected = state.get("selected")  # runs resumed from before selection existed may lack it
     summary = {"task": cfg.task, "reward": cfg.reward, "episodes": state["episode"],

@@ -106,3 +106,16 @@ def test_set_overrides_reach_the_learner_and_bad_ones_are_named(tmp_path, capsys
     assert "KEY=VALUE" in capsys.readouterr().err
     assert main(base + [str(tmp_path / "bad3"), "--updates-per-episode", "0"]) == 2
     assert "updates_per_episode" in capsys.readouterr().err
+
+
+def test_cli_defaults_are_the_configs():
+    """`c2r train single` with no options must run the configuration the README's figures measured."""
+    from concept2robot.cli import build_parser
+    from concept2robot.commands.train import single_config
+
+    args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused"])
+    assert single_config(args).to_dict() == SingleTaskConfig(task=93, classifier="builtin").to_dict()
+    args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused", "--episodes", "400",
+                                      "--eval-every", "100"])
+    cfg = single_config(args)
+    assert (cfg.episodes, cfg.eval_every, cfg.checkpoint_every, cfg.ddpg.noise_decay_episodes) == (400, 100, 100, 400)

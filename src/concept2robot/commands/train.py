@@ -2,6 +2,10 @@
 from __future__ import annotations
 
 import json
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..learn.single_task import SingleTaskConfig
 
 
 def register(sub) -> None:
@@ -32,8 +36,10 @@ def register(sub) -> None:
                    help="episodes over which exploration noise decays (default: --episodes)")
     s.add_argument("--updates-per-episode", type=float, default=None,
                    help="learner updates per training episode (default: SingleTaskConfig's)")
-    s.add_argument("--eval-every", type=int, default=250)
-    s.add_argument("--eval-episodes", type=int, default=20)
+    s.add_argument("--eval-every", type=int, default=None,
+                   help="episodes between evaluations and checkpoints (default: SingleTaskConfig's, 250)")
+    s.add_argument("--eval-episodes", type=int, default=None,
+                   help="test scenes per evaluation (default: SingleTaskConfig's, 20)")
     s.add_argument("--vision", choices=["compact", "resnet18"], default="compact")
     s.add_argument("--workers", type=int, default=2)
     s.add_argument("--seed", type=int, default=0)
@@ -84,8 +90,9 @@ def classifier_arg(paths: list[str] | None) -> str | list[str] | None:
     return paths[0] if len(paths) == 1 else list(paths)
 
 
-def cmd_single(args) -> int:
-    from ..learn.single_task import STAGE1_EPISODES, SingleTaskConfig, stage1_ddpg_config, train_single
+def single_config(args) -> SingleTaskConfig:
+    """The run's config from `c2r train single`'s options; an option left out takes SingleTaskConfig's value."""
+    from ..learn.single_task import STAGE1_EPISODES, SingleTaskConfig, stage1_ddpg_config
     from ..rewards.robot_negatives import RefineConfig
     from ..tasks.registry import get_task
 
@@ -97,16 +104,26 @@ def cmd_single(args) -> int:
     schedule = {k: v for k, v in (("warmup_episodes", args.warmup), ("noise_decay_episodes", args.noise_decay))
                 if v is not None}
     classifier = args.classifier or (["builtin"] if args.reward == "video" else None)
-    cfg = SingleTaskConfig(
+    defaults = SingleTaskConfig()
+    eval_every = defaults.eval_every if args.eval_every is None else args.eval_every
+    eval_episodes = defaults.eval_episodes if args.eval_episodes is None else args.eval_episodes
+    return SingleTaskConfig(
         task=task, reward=args.reward, classifier=classifier_arg(classifier), ensemble_combine=args.ensemble,
         reward_transform=args.reward_transform,
         refine=RefineConfig(**refine_set) if args.refine else None, robot_look=args.robot_look,
-        episodes=episodes, seed=args.seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-        checkpoint_every=args.eval_every, workers=args.workers, use_cem=not args.no_cem, goal_only=args.goal_only,
+        episodes=episodes, seed=args.seed, eval_every=eval_every, eval_episodes=eval_episodes,
+        checkpoint_every=eval_every, workers=args.workers, use_cem=not args.no_cem, goal_only=args.goal_only,
         **({} if args.updates_per_episode is None else {"updates_per_episode": args.updates_per_episode}),
         ddpg=stage1_ddpg_config(episodes, **{**schedule, "vision": args.vision, "seed": args.seed,
                                              "device": args.device, **ddpg_set}),
     )
+
+
+def cmd_single(args) -> int:
+    from ..learn.single_task import train_single
+
+    cfg = single_config(args)
+    task = cfg.task
     summary = train_single(cfg, args.out, progress=not args.json)
     if args.json:
         print(json.dumps(summary))

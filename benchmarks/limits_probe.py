@@ -1,7 +1,9 @@
-"""Reward or learner: which one limits a goal-only policy on each Table I task?
+"""Reward or learner: which one limits a stage-1 policy on each Table I task?
 
     .venv/bin/python benchmarks/limits_probe.py --runs runs/bench_single/{task}_goal_only_cls80_grip_s0 \
         --classifier runs/cls80/compact.pt [--looks robot hand] [--scenes 12]
+    .venv/bin/python benchmarks/limits_probe.py --runs 'runs/bench_single/{task}_video_s1' \
+        --classifier builtin --reference oracle --looks robot
 
 For each task, two goal-only actions act on the same held-out scenes: the trained policy's (its
 ``selected`` checkpoint, actor + CEM) and a *reference goal*, one constant goal-only action that
@@ -11,7 +13,13 @@ policy's own action in at least two thirds of the scenes, a better learner could
 success within this action space: the learner limits the task. If it does so in at most a third,
 the reward does: even a perfect optimiser of this reward would not pick the success. Between the
 two: unclear. Results go to
-benchmarks/results/limits_probe.json, keyed by task and look.
+benchmarks/results/limits_probe.json, keyed by task and look (``<look>_oracle`` for the oracle).
+
+``--reference oracle`` sets a policy with forces (the `video` rows) against the task's oracle instead:
+the motion script the demonstrations follow (carry, lower, let go, lift away), fitted to goal +
+forces by inverting the trajectory model, so it is an action of the policy's own action space. If
+the reward pays the oracle more than the policy, a better learner of the full action would have
+found it; if not, even the motion the demonstrations show is not what this reward asks of the robot.
 """
 from __future__ import annotations
 
@@ -46,6 +54,11 @@ def main() -> None:
     ap.add_argument("--looks", nargs="+", choices=["robot", "hand"], default=["robot", "hand"],
                     help="how the videos are filmed (the policy always sees the look it was trained with)")
     ap.add_argument("--scenes", type=int, default=12, help="held-out scenes per task")
+    ap.add_argument("--checkpoint", choices=["selected", "last", "best"], default="selected",
+                    help="which of the run's checkpoints acts (the stage-1 table's success column is last's)")
+    ap.add_argument("--reference", choices=["goal", "oracle"], default="goal",
+                    help="goal: a constant goal-only action (goal-only policies); oracle: the task's scripted "
+                         "motion as goal + forces (policies with forces)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "limits_probe.json"))
     args = ap.parse_args()
@@ -55,34 +68,42 @@ def main() -> None:
     from concept2robot.rewards.reward import make_reward
     from concept2robot.trajectory import TrajectoryModel
 
-    reward = make_reward("video", ckpt=args.classifier)
+    reward = make_reward("video", ckpt=args.classifier)  # "builtin": the shipped classifier
     action_dim = TrajectoryModel(goal_only=True).action_dim
     seeds = [EVAL_SEED_BASE + i for i in range(args.scenes)]  # the evaluation's held-out test scenes
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() else {}
     command = (f"python benchmarks/limits_probe.py --runs {args.runs} --classifier {args.classifier} "
-               f"--looks {' '.join(args.looks)} --scenes {args.scenes}")
+               f"--looks {' '.join(args.looks)} --scenes {args.scenes}"
+               + ("" if args.reference == "goal" else f" --reference {args.reference}")
+               + ("" if args.checkpoint == "selected" else f" --checkpoint {args.checkpoint}"))
+    oracle = args.reference == "oracle"
     for task in args.tasks:
         run = args.runs.format(task=task)
-        learner, ckpt = load_policy(run, "selected")
-        if not learner.config.goal_only:
-            raise SystemExit(f"{run} is not a goal-only policy: the reference goals are goal-only actions")
+        learner, ckpt = load_policy(run, args.checkpoint)
+        if learner.config.goal_only == oracle:
+            raise SystemExit(f"{run} is {'a goal-only' if oracle else 'not a goal-only'} policy: use --reference "
+                             f"{'goal' if oracle else 'oracle'} (the reference must be an action of the policy's space)")
         trained_look = ckpt["config"].get("robot_look", "robot")
         scenes = InitialScenes(task, trained_look)
         policy_actions = learner.act(scenes.images(seeds), [ckpt["instruction"]] * len(seeds), explore=False, use_cem=True)
         scenes.close()
-        goal = np.zeros((len(seeds), action_dim), np.float32)
-        goal[:, :7] = REFERENCE_GOALS[task]
+        if oracle:
+            references = ["oracle"] * len(seeds)
+        else:
+            references = np.zeros((len(seeds), action_dim), np.float32)
+            references[:, :7] = REFERENCE_GOALS[task]
         for look in args.looks:
             t0 = time.perf_counter()
-            with EpisodePool(workers=args.workers, render_every=3, robot_look=look, goal_only=True) as pool:
+            with EpisodePool(workers=args.workers, render_every=3, robot_look=look, goal_only=not oracle) as pool:
                 policy = pool.run([Job(task, s, a, keep_frames=True) for s, a in zip(seeds, policy_actions)])
-                reference = pool.run([Job(task, s, a, keep_frames=True) for s, a in zip(seeds, goal)])
+                reference = pool.run([Job(task, s, a, keep_frames=True) for s, a in zip(seeds, references)])
             p = reward.score([r.record for r in policy])
             g = reward.score([r.record for r in reference])
             row = {
                 "task": task, "look": look, "run": run, "checkpoint": ckpt["loaded_from"], "trained_look": trained_look,
-                "scenes": len(seeds), "reference_goal": list(REFERENCE_GOALS[task]),
+                "scenes": len(seeds), "reference": args.reference,
+                "reference_goal": "oracle" if oracle else list(REFERENCE_GOALS[task]),
                 "policy_success": float(np.mean([r.success for r in policy])),
                 "reference_goal_success": float(np.mean([r.success for r in reference])),
                 "policy_reward": round(float(p.mean()), 4), "reference_goal_reward": round(float(g.mean()), 4),
@@ -94,10 +115,10 @@ def main() -> None:
             pref = row["reference_preferred"]
             row["limit"] = ("none" if row["policy_success"] >= 0.8 else
                             "learner" if pref >= 2 / 3 else "reward" if pref <= 1 / 3 else "unclear")
-            result.setdefault(str(task), {})[look] = row
+            result.setdefault(str(task), {})[f"{look}_oracle" if oracle else look] = row
             out.write_text(json.dumps(result, indent=1))
             print(f"task {task} ({look}): policy success {row['policy_success']:.2f} reward {row['policy_reward']:.3f}; "
-                  f"reference goal success {row['reference_goal_success']:.2f} reward {row['reference_goal_reward']:.3f} "
+                  f"{'oracle' if oracle else 'reference goal'} success {row['reference_goal_success']:.2f} reward {row['reference_goal_reward']:.3f} "
                   f"-> {row['limit']}", flush=True)
 
 

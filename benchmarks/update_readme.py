@@ -282,20 +282,28 @@ def fooling_section(f: dict) -> list[str]:
 
 
 def limits_section(f: dict) -> list[str]:
-    """limits_probe.json: a stage-1 policy against a constant goal that does the task, under the reward."""
+    """limits_probe.json: a stage-1 policy against an action that does the task, under the reward."""
     rows = [r for looks in f.values() for r in looks.values()]
+    commands = sorted({r["command"] for r in rows})
     lines = ["#### Reward or learner: what limits each task? (`benchmarks/results/limits_probe.json`)", "",
-             "Each task's goal-only policy (its selected checkpoint) and a *reference goal*, one constant goal-only "
-             "action that does the task (`benchmarks/limits_probe.py`), act on the same held-out scenes; the "
-             "classifier scores both. *Preferred*: the fraction of scenes where the reward pays the reference goal "
-             "more than the policy's action. Limit: `learner` when that is at least 2/3 (a better optimiser of this "
-             "reward would find the success), `reward` when at most 1/3 (it would not), `none` when the policy "
-             "already succeeds (>= 0.8). Look: how the videos were filmed (the policy always sees the look it was "
-             "trained with). Command: `" + rows[0]["command"] + "`.", "",
-             "| task | look | policy success | policy reward | reference goal success | reference goal reward | preferred | limit |",
-             "|---|---|---|---|---|---|---|---|"]
-    for r in sorted(rows, key=lambda r: (r["task"], r["look"] != "robot")):
-        lines.append(f"| {r['task']} | {r['look']} | {fmt(r['policy_success'])} | {fmt(r['policy_reward'], 3)} | "
+             "A stage-1 policy and a *reference* action that does the task (`benchmarks/limits_probe.py`) act on the "
+             "same held-out scenes; the classifier scores both. Reference `goal`: one constant goal-only action, set "
+             "against a goal-only policy (its selected checkpoint). Reference `oracle`: the task's motion script, the "
+             "one the demonstrations follow (for a put: carry, lower, let go, lift the hand away), fitted to goal + "
+             "forces, so an action of the full action space, set against a policy with forces (the `video` row's "
+             "final checkpoint). *Preferred*: the fraction of scenes where the reward pays the reference more than "
+             "the policy's action. Limit: `learner` when that is at least 2/3 (a better optimiser of this reward "
+             "would find the success), `reward` when at most 1/3 (it would not), `none` when the policy already "
+             "succeeds (>= 0.8). Look: how the videos were filmed (the policy always sees the look it was trained "
+             "with). Commands:", ""]
+    lines += [f"    {c}" for c in commands] + [""]
+    lines += ["| task | reference | policy run | look | policy success | policy reward | reference success | "
+              "reference reward | preferred | limit |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r["task"], r.get("reference", "goal"), r["look"] != "robot")):
+        run = r["run"].rsplit("/", 1)[-1]
+        lines.append(f"| {r['task']} | {r.get('reference', 'goal')} | `{run}` | {r['look']} | "
+                     f"{fmt(r['policy_success'])} | {fmt(r['policy_reward'], 3)} | "
                      f"{fmt(r['reference_goal_success'])} | {fmt(r['reference_goal_reward'], 3)} | "
                      f"{fmt(r['reference_preferred'])} | {r['limit']} |")
     return lines + [""]

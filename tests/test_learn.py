@@ -376,6 +376,34 @@ def test_ddpg_cem_improves_reward_on_a_synthetic_contextual_bandit(enc):
 
 
 # --- smooth exploration, critic ensemble, self-imitation --------------------------------------------
+def test_random_motions_follow_their_via_points_and_replace_a_fraction_of_exploring_actions(enc):
+    learner = DDPGCEM(_config(explore_motions=0.5), enc)
+    actions, paths = learner.random_motions(100)
+    assert actions.shape == (100, A) and np.all(actions >= LOW) and np.all(actions <= HIGH)
+    err = np.array([np.abs(TM.rollout(*TM.split(a))[:, :3] - p[:, :3]).max() for a, p in zip(actions, paths)])
+    # the fitted goal + forces reproduce the path (measured: median 1 mm), up to the clipped late forces
+    assert np.median(err) < 0.01 and np.mean(err < 0.05) > 0.8
+    points = np.concatenate([np.zeros((100, 1, 3)), paths[:, :, :3]], axis=1)
+    length = np.linalg.norm(np.diff(points, axis=1), axis=2).sum(axis=1)
+    assert np.mean(length > 1.3 * np.linalg.norm(paths[:, -1, :3], axis=1)) > 0.5  # detours (measured 0.75)
+    grip = paths[:, -1, 6]
+    assert 0.3 < np.mean(grip != 0) < 0.7 and set(np.unique(grip)) <= {-1.0, 0.0, 1.0}
+    img = np.zeros((1, 24, 32, 3), np.uint8)
+    learner.episodes = learner.config.warmup_episodes  # past warm-up
+    explored = np.concatenate([learner.act(img, [I0], explore=True, use_cem=False) for _ in range(60)])
+    greedy = learner.act(img, [I0], explore=False, use_cem=False)
+    # measured: noise moves some force by 6-12 (10-90 %), a motion by 17-41
+    far = np.abs(explored[:, DOF:] - greedy[:, DOF:]).max(axis=1) > 14.0
+    assert 0.3 < far.mean() < 0.7
+    plain = DDPGCEM(_config(), enc)
+    plain.episodes = plain.config.warmup_episodes
+    near = np.concatenate([plain.act(img, [I0], explore=True, use_cem=False) for _ in range(20)])
+    assert np.mean(np.abs(near[:, DOF:] - plain.act(img, [I0], explore=False, use_cem=False)[:, DOF:]).max(axis=1)
+                   > 14.0) < 0.15
+    with pytest.raises(ValueError, match="explore_motions"):
+        DDPGConfig(explore_motions=1.5)
+
+
 def test_smooth_basis_spans_goal_and_enveloped_knot_profiles():
     basis = TM.smooth_basis(4)
     assert basis.shape == (A, DOF + DOF * 4)

@@ -54,6 +54,9 @@ from concept2robot.trajectory import DOF, TrajectoryModel
 
 STAGE1_GRIPPER_COST = 0.1  # measured with the 80-task classifier, goal-only: see DDPGConfig.gripper_cost
 
+MOTION_STEP = np.array([0.2, 0.2, 0.12])  # m per axis: the largest step between a random motion's via-points
+MOTION_START, MOTION_END, MOTION_GAP = 0.15, 0.9, 0.15  # when its via-points are reached (episode fractions)
+
 
 @dataclass
 class DDPGConfig:
@@ -96,6 +99,10 @@ class DDPGConfig:
     # noise of the full envelope (+-49) sends the hand flailing and drowns the goal's signal
     force_knots: int = 4  # exploration, warm-up and CEM move the forces through this many knots per
     # dimension (smooth profiles, TrajectoryModel.smooth_basis); 0: independent per-step noise
+    explore_motions: float = 0.0  # with forces, after warm-up: this fraction of exploring episodes acts a
+    # random key-pose motion (random_motions: 2-4 via-points, maybe a gripper change) instead of actor +
+    # noise. Why: a put's motion (carry, lower, let go, lift away) lies 20-30 noise sigmas from a goal-stage
+    # policy, where local noise and CEM never reach (benchmarks/limits_probe.py --reference oracle)
     critic_heads: int = 2  # critic ensemble size (shared encoder)
     critic_pessimism: float = 1.0  # actor and CEM maximise mean - k std over the heads
     actor_imitation: float = 5.0  # self-imitation: the actor also regresses onto replayed actions whose
@@ -116,6 +123,8 @@ class DDPGConfig:
     def __post_init__(self) -> None:
         if self.actor_update_every < 1 or self.batch_size < 1:
             raise ValueError("actor_update_every and batch_size must be >= 1")
+        if not 0.0 <= self.explore_motions <= 1.0:
+            raise ValueError(f"explore_motions is a fraction of episodes in [0, 1], got {self.explore_motions}")
         if not 0 <= self.noise_sigma_end <= self.noise_sigma_start:
             raise ValueError("need 0 <= noise_sigma_end <= noise_sigma_start")
         if self.cem_pick not in ("best", "mean"):
@@ -265,6 +274,37 @@ class DDPGCEM:
         """Warm-up actions: zero-mean noise at ``warmup_sigma``, clipped."""
         return self._clip(self.noise(n, self.config.warmup_sigma))
 
+    def random_motions(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """``n`` random key-pose motions as actions (n, A) and the paths they were fitted to (n, T, 7).
+
+        Each motion visits 2-4 via-points at sorted random times (MOTION_START .. MOTION_END, at least
+        MOTION_GAP apart), each a random step (up to
+        MOTION_STEP per axis) from the last, with minimum-jerk segments; with probability 1/2 the
+        gripper changes by +-1 (opens or closes) on arrival at one of them after the first. The path
+        is inverted to goal + forces (TrajectoryModel.forces_for_path) and clipped into the bounds, so
+        late sharp moves are softened where the force envelope is small.
+        """
+        from concept2robot.tasks.spec import KeyPose, script_path
+
+        T = self.trajectory.steps
+        actions = np.zeros((n, len(self.low)), np.float32)
+        paths = np.zeros((n, T, DOF))
+        for i in range(n):
+            k = int(self.rng.integers(2, 5))
+            # sorted times in [MOTION_START, MOTION_END], at least MOTION_GAP apart (shorter segments
+            # need more force than the envelope allows)
+            span = MOTION_END - MOTION_START - (k - 1) * MOTION_GAP
+            times = MOTION_START + np.sort(self.rng.uniform(0.0, span, k)) + MOTION_GAP * np.arange(k)
+            pos = np.cumsum(self.rng.uniform(-1.0, 1.0, (k, 3)) * MOTION_STEP, axis=0)
+            grip = np.zeros(k)
+            if self.rng.random() < 0.5:
+                grip[int(self.rng.integers(1, k)):] = self.rng.choice([-1.0, 1.0])
+            keys = [KeyPose(float(t), p, float(g)) for t, p, g in zip(times, pos, grip)]
+            paths[i] = script_path(keys, np.zeros(3), 0.0, T)
+            goal, forces = self.trajectory.forces_for_path(paths[i])
+            actions[i] = self._clip(self.trajectory.join(goal, forces))
+        return actions, paths
+
     @torch.no_grad()
     def act(
         self,
@@ -275,8 +315,8 @@ class DDPGCEM:
     ) -> np.ndarray:
         """Actions (B, 7 + 7T) float32 within bounds for B contexts (images uint8 (B, H, W, 3)).
 
-        ``explore``: warm-up random actions while in warm-up, else actor (+CEM) + scheduled Gaussian noise;
-        counts B episodes. ``explore=False``: deterministic actor (+CEM) action for evaluation.
+        ``explore``: warm-up random actions while in warm-up, else actor (+CEM) + scheduled Gaussian noise,
+        or for a fraction ``explore_motions`` of them (with forces) a random key-pose motion; counts B episodes. ``explore=False``: deterministic actor (+CEM) action for evaluation.
         ``use_cem`` defaults to ``config.use_cem``.
         """
         img = self._images(images)
@@ -294,6 +334,10 @@ class DDPGCEM:
         if explore:
             a = a + self.noise(B, self.noise_sigma())
             self.episodes += B
+            if self.config.explore_motions and not self.config.goal_only:
+                pick = self.rng.random(B) < self.config.explore_motions
+                if pick.any():
+                    a[pick] = self.random_motions(int(pick.sum()))[0]
         return self._clip(a)
 
     @torch.no_grad()

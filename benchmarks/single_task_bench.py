@@ -63,6 +63,17 @@ def default_settings(kind: str) -> dict:
             "classifier": None if kind == "success" else ["builtin"], "set": {}}
 
 
+def run_cpu_seconds(summary: dict, leg_wall_seconds: float) -> float:
+    """A finished run's processor time, its simulation workers' included, over all its legs.
+
+    Runs from before that was recorded (no ``cpu_hours`` in their summary): their wall clock times the
+    2 cores they kept busy, which overstates a run that shared the machine with another.
+    """
+    if "cpu_hours" in summary:
+        return summary["cpu_hours"] * 3600
+    return 2 * (summary.get("wall_hours", 0.0) * 3600 or leg_wall_seconds)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--tasks", type=int, nargs="+", default=[45, 93])
@@ -118,7 +129,7 @@ def main() -> None:
             if prev.get("settings") != settings:
                 prev = {}  # another budget, learner or reward: start the entry afresh
             finals, bests = dict(prev.get("per_seed", {})), dict(prev.get("best_per_seed", {}))
-            curves, seconds = dict(prev.get("curves", {})), prev.get("cpu_hours", 0.0) * 3600 / 2
+            curves, cpu_seconds = dict(prev.get("curves", {})), prev.get("cpu_hours", 0.0) * 3600
             fidelity = dict(prev.get("own_episodes", {}))
             references = dict(prev.get("reference_per_seed", {}))
             selected = dict(prev.get("selected_per_seed", {}))
@@ -138,9 +149,7 @@ def main() -> None:
                 finished = (run_dir / "summary.json").exists() and str(seed) in finals
                 summary = train_single(cfg, run_dir, progress=True)
                 if not finished:  # re-running a finished seed only refreshes its figures
-                    # the run's own wall clock, over all its legs (an interrupted and resumed run, or one
-                    # finished earlier but missing from the JSON); runs from before it was kept: this leg's
-                    seconds += summary.get("wall_hours", 0.0) * 3600 or time.perf_counter() - t0
+                    cpu_seconds += run_cpu_seconds(summary, time.perf_counter() - t0)
                 fidelity[str(seed)] = own_episode_fidelity(run_dir)
                 finals[str(seed)] = summary["final_success"]
                 if settings["classifier"]:
@@ -159,8 +168,8 @@ def main() -> None:
             entry = {
                 "success": float(np.mean(list(finals.values()))), "best_success": float(np.mean(list(bests.values()))),
                 "per_seed": finals, "best_per_seed": bests, "episodes": args.episodes,
-                # wall time of the runs on the 2-core machine, times the 2 cores they keep busy
-                "cpu_hours": round(2 * seconds / 3600, 3), "curves": curves, "own_episodes": fidelity,
+                # processor time of the runs, summed over seeds (run_cpu_seconds)
+                "cpu_hours": round(cpu_seconds / 3600, 3), "curves": curves, "own_episodes": fidelity,
                 "overrides": overrides, "settings": settings,
                 "command": command,
             }

@@ -84,6 +84,12 @@ def test_pool_is_deterministic_across_workers():
     for a, b in zip(inline, parallel):
         np.testing.assert_allclose(a.record.object_poses, b.record.object_poses, atol=1e-9)
         assert a.success == b.success
+        assert a.cpu_seconds > 0 and b.cpu_seconds > 0
+    # the workers' processor time is summed for a run's CPU figure; in-process jobs are the caller's own
+    assert pool.worker_cpu_seconds == pytest.approx(sum(r.cpu_seconds for r in parallel))
+    with EpisodePool(workers=1, render_every=0) as pool:
+        pool.run(jobs[:1])
+    assert pool.worker_cpu_seconds == 0.0
 
 
 def test_hand_look_paints_the_demonstrator_over_the_robot_and_keeps_the_physics():

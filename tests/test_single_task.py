@@ -32,6 +32,7 @@ def test_train_resume_eval(tmp_path, capsys):
     # the wall clock adds up over both legs of the resumed run
     assert 0 < first["curve"][0]["wall_s"] == second["curve"][0]["wall_s"] < second["curve"][1]["wall_s"]
     assert second["wall_hours"] * 3600 >= second["curve"][1]["wall_s"]
+    assert 0 < first["cpu_hours"] < second["cpu_hours"]  # processor time adds up over the legs too
     # which code trained it: this checkout's commit (the tests run from a git checkout)
     assert re.fullmatch(r"[0-9a-f]{7,}(-dirty)?", second["code_version"]), second["code_version"]
     learner, ckpt = load_policy(run, "last")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,6 +32,7 @@ class Result:
     success: bool
     judged: dict[int, bool] = field(default_factory=dict)
     initial_image: np.ndarray | None = None
+    cpu_seconds: float = 0.0  # processor time the job took in the process that ran it
 
 
 _WORKER: dict = {}
@@ -69,6 +71,7 @@ def random_action(task_id: int, seed: int, model) -> np.ndarray:
 def _run_job(job: Job) -> Result:
     from ..tasks.registry import get_task
 
+    t_cpu0 = time.process_time()
     if isinstance(job.action, str) and job.action.startswith("oracle:"):
         source = int(job.action.split(":")[1])
         src = _instance(source)
@@ -92,7 +95,7 @@ def _run_job(job: Job) -> Result:
         judged[other] = (not record.failed) and bool(spec.success(record, scene))
     if not job.keep_frames:
         record.frames = record.frames[:0]
-    return Result(job, record, bool(record.extras["success"]), judged, image)
+    return Result(job, record, bool(record.extras["success"]), judged, image, time.process_time() - t_cpu0)
 
 
 class EpisodePool:
@@ -103,6 +106,9 @@ class EpisodePool:
         self.workers = max(1, int(workers))
         self._args = (render_every, controller, goal_only, robot_look)
         self._pool = None
+        # processor seconds the worker processes spent on jobs (0 in-process: the caller's own
+        # process_time counts those), so that a run's CPU figure holds when runs share the machine
+        self.worker_cpu_seconds = 0.0
         if self.workers > 1:
             ctx = mp.get_context("spawn")
             self._pool = ctx.Pool(self.workers, initializer=_init_worker, initargs=self._args)
@@ -115,7 +121,9 @@ class EpisodePool:
             for job in jobs:
                 yield _run_job(job)
         else:
-            yield from self._pool.imap(_run_job, jobs, chunksize=chunksize)
+            for result in self._pool.imap(_run_job, jobs, chunksize=chunksize):
+                self.worker_cpu_seconds += result.cpu_seconds
+                yield result
 
     def run(self, jobs: list[Job]) -> list[Result]:
         return list(self.map(jobs))

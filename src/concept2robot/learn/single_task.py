@@ -268,8 +268,9 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     scenes = InitialScenes(cfg.task, cfg.robot_look)
     bar = tqdm(total=cfg.episodes, initial=state["episode"], unit="ep", desc=f"task {cfg.task} ({cfg.reward}{', refined' if refiner is not None else ''})",
                disable=not progress)
-    t_cpu0 = time.process_time()
+    t_cpu0 = time.process_time()  # this process's; the workers' come from pool.worker_cpu_seconds
     t_wall0 = time.perf_counter()
+    worker_cpu0 = 0.0
     updates_owed = 0.0
     last_losses: dict = {}
 
@@ -327,11 +328,11 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                     val = evaluate_policy(learner, cfg.task, cfg.select_episodes, pool, scenes, cfg.use_cem,
                                           reward_model, seed_base=VALIDATION_SEED_BASE)
                     ev["validation_reward"] = val["reward_mean"]
-                state["cpu_seconds"] += time.process_time() - t_cpu0
                 # over every leg of a resumed run (the work after the last checkpoint of an interrupted
                 # leg is redone, and counted once)
+                state["cpu_seconds"] += time.process_time() - t_cpu0 + pool.worker_cpu_seconds - worker_cpu0
                 state["wall_seconds"] += time.perf_counter() - t_wall0
-                t_cpu0, t_wall0 = time.process_time(), time.perf_counter()
+                t_cpu0, t_wall0, worker_cpu0 = time.process_time(), time.perf_counter(), pool.worker_cpu_seconds
                 ev.update(episode=ep, wall_s=state["wall_seconds"])
                 state["curve"].append(ev)
                 tb.add_scalar("eval/success", ev["success_rate"], ep)
@@ -357,7 +358,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     bar.close()
     tb.close()
     scenes.close()
-    state["cpu_seconds"] += time.process_time() - t_cpu0
+    state["cpu_seconds"] += time.process_time() - t_cpu0 + pool.worker_cpu_seconds - worker_cpu0
     state["wall_seconds"] += time.perf_counter() - t_wall0
     save(last_path)
     selected = state.get("selected")  # runs resumed from before selection existed may lack it
@@ -367,7 +368,9 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                # the checkpoint the validation reward chose, and its test figures
                "selected": selected,
                "selected_success": selected["success_rate"] if selected else None,
-               "main_process_cpu_hours": state["cpu_seconds"] / 3600,
+               # processor time of this process and its simulation workers, over every leg (runs
+               # started before session 11 counted this process only in the legs before)
+               "cpu_hours": state["cpu_seconds"] / 3600,
                "wall_hours": state["wall_seconds"] / 3600,  # every leg of a resumed run
                "code_version": started_code}  # the commit this call ran (a resumed run: its last leg's)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))

@@ -135,6 +135,8 @@ def main() -> None:
             selected = dict(prev.get("selected_per_seed", {}))
             code = dict(prev.get("code_per_seed", {}))
             classifiers = dict(prev.get("classifier_per_seed", {}))
+            # how each seed's CPU time was measured (run_cpu_seconds); seeds from before it was kept: wall x 2
+            cpu_measure = {seed: "wall_x2" for seed in finals} | dict(prev.get("cpu_measure_per_seed", {}))
             for seed in args.seeds:
                 cfg = SingleTaskConfig(
                     task=task, reward=reward, classifier=classifier_arg(settings["classifier"]),
@@ -150,6 +152,7 @@ def main() -> None:
                 summary = train_single(cfg, run_dir, progress=True)
                 if not finished:  # re-running a finished seed only refreshes its figures
                     cpu_seconds += run_cpu_seconds(summary, time.perf_counter() - t0)
+                    cpu_measure[str(seed)] = "process" if "cpu_hours" in summary else "wall_x2"
                 fidelity[str(seed)] = own_episode_fidelity(run_dir)
                 finals[str(seed)] = summary["final_success"]
                 if settings["classifier"]:
@@ -177,6 +180,7 @@ def main() -> None:
             # this was recorded have none)
             if classifiers:  # rows moved under a plain key kept their first seeds' full-precision original
                 entry["classifier_per_seed"] = classifiers
+            entry["cpu_measure_per_seed"] = cpu_measure
             if selected:
                 entry["selected_per_seed"] = selected
                 entry["selected_success"] = float(np.mean(list(selected.values())))

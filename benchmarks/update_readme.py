@@ -120,6 +120,12 @@ def per_seed_text(per_seed: dict) -> str:
     return " (" + ", ".join(fmt(v) for v in per_seed.values()) + ")" if len(per_seed) > 1 else ""
 
 
+def wall_mark(e: dict) -> str:
+    """"†" when some seed's CPU time is its wall clock x 2 cores (runs before processor time was kept)."""
+    measures = e.get("cpu_measure_per_seed", {})
+    return "†" if any(measures.get(seed, "wall_x2") == "wall_x2" for seed in e["per_seed"]) else ""
+
+
 HEADLINE_KINDS = ("video", "goal_only", "success")  # rows keyed by the kind alone: c2r train single's defaults
 
 
@@ -133,7 +139,9 @@ def headline_section(s: dict) -> list[str]:
              "updates per episode, gripper cost 0.1, CEM in training and test; `video` learns goal-only for the "
              "first 500 episodes, then goal and forces): final success on 20 held-out scenes by the task's own "
              "predicate, per seed, and in brackets the mean by the reference implementation's looser predicate. "
-             "Rows `video`, `goal_only` and `success` of the table below; CPU hours per run in the last column. "
+             "Rows `video`, `goal_only` and `success` of the table below; CPU hours per run in the last column "
+             "(processor time of the run and its workers; †: some seeds' figure is their wall time x 2 cores, "
+             "an upper bound kept before session 11). "
              "Seeds run before these were the defaults used `runs/cls80/compact.pt`, the full-precision "
              "original of `builtin` (rewards differ by < 1e-3; `classifier_per_seed` in the JSON), and their "
              "commands below still spell the defaults out (`--set gripper_cost=0.1 --updates-per-episode 2.0 "
@@ -153,7 +161,7 @@ def headline_section(s: dict) -> list[str]:
             seeds = ", ".join(fmt(v) for v in e["per_seed"].values())
             ref = f" [{fmt(e['reference_success'])}]" if e.get("reference_success") is not None else ""
             cells.append(f"{fmt(e['success'])} ({seeds}){ref}")
-            hours.append(f"{e['cpu_hours'] / max(1, len(e['per_seed'])):.2f}")
+            hours.append(f"{e['cpu_hours'] / max(1, len(e['per_seed'])):.2f}{wall_mark(e)}")
             means[k].append(e["success"])
             if e.get("reference_success") is not None:
                 ref_means[k].append(e["reference_success"])
@@ -185,9 +193,9 @@ def single_section(s: dict) -> list[str]:
              "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`, now the default); `_3k`: 3000 episodes; `_motions`: `explore_motions=0.25` (a quarter of the forces stage's exploring episodes act a random key-pose motion); `_fpen`: `actor_force_penalty=1.0`; `_ens`: an ensemble reward, the geometric "
              "mean of `runs/cls20`'s and `runs/cls20v2`'s task-class probability (`--classifier A B`); `_cls80`: the classifier of all 80 "
              "tasks (`runs/cls80`, shipped as `--classifier builtin`). Paper: the single-task experts of Table I. "
-             "CPU hours: the processor time of the runs and their simulation workers, summed over seeds (runs "
-             "from before session 11, whose summaries lack it: wall time x 2 cores, which overstates a run that "
-             "shared the machine). *Own-episode AUC*: how well the reward ranked the learner's own "
+             "CPU hours: the processor time of the runs and their simulation workers, summed over seeds (†: some "
+             "seeds ran before session 11, whose figure is their wall time x 2 cores, an upper bound that "
+             "overstates a run that shared the machine). *Own-episode AUC*: how well the reward ranked the learner's own "
              "training episodes that met the predicate above those that did not (seed 0; in brackets, how many of "
              "its training episodes succeeded): 0.5 means the reward could not tell them apart. *Reference "
              "predicate*: the same final evaluation judged by the reference implementation's looser predicate "
@@ -223,7 +231,7 @@ def single_section(s: dict) -> list[str]:
             sel = e.get("selected_per_seed", {})
             sel_text = fmt(e["selected_success"]) + per_seed_text(sel) if sel else ""
             lines.append(f"| {task} | {kind} | {fmt(e['success'])}{per} | {ref} | {sel_text} | {fmt(e['best_success'])} | {paper} | "
-                         f"{e['episodes']} | {e['cpu_hours']:.2f} | {auc} | {curve} |")
+                         f"{e['episodes']} | {e['cpu_hours']:.2f}{wall_mark(e)} | {auc} | {curve} |")
     table1 = [str(t) for t in PAPER_SINGLE_TASK]
     complete = [k for k in s.get(table1[0], {}) if all(k in s.get(t, {}) for t in table1)]
     if complete:

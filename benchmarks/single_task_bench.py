@@ -63,15 +63,15 @@ def default_settings(kind: str) -> dict:
             "classifier": None if kind == "success" else ["builtin"], "set": {}}
 
 
-def run_cpu_seconds(summary: dict, leg_wall_seconds: float) -> float:
-    """A finished run's processor time, its simulation workers' included, over all its legs.
-
-    Runs from before that was recorded (no ``cpu_hours`` in their summary): their wall clock times the
-    2 cores they kept busy, which overstates a run that shared the machine with another.
+def run_cpu_seconds(summary: dict, leg_wall_seconds: float) -> tuple[float, str]:
+    """A finished run's processor time, its simulation workers' included, over all its legs, and how
+    it was measured: ``process``, or ``wall_x2`` for runs from before that was recorded (no
+    ``cpu_hours`` in their summary): their wall clock times the 2 cores they kept busy, which
+    overstates a run that shared the machine with another.
     """
     if "cpu_hours" in summary:
-        return summary["cpu_hours"] * 3600
-    return 2 * (summary.get("wall_hours", 0.0) * 3600 or leg_wall_seconds)
+        return summary["cpu_hours"] * 3600, "process"
+    return 2 * (summary.get("wall_hours", 0.0) * 3600 or leg_wall_seconds), "wall_x2"
 
 
 def main() -> None:
@@ -151,8 +151,8 @@ def main() -> None:
                 finished = (run_dir / "summary.json").exists() and str(seed) in finals
                 summary = train_single(cfg, run_dir, progress=True)
                 if not finished:  # re-running a finished seed only refreshes its figures
-                    cpu_seconds += run_cpu_seconds(summary, time.perf_counter() - t0)
-                    cpu_measure[str(seed)] = "process" if "cpu_hours" in summary else "wall_x2"
+                    seconds, cpu_measure[str(seed)] = run_cpu_seconds(summary, time.perf_counter() - t0)
+                    cpu_seconds += seconds
                 fidelity[str(seed)] = own_episode_fidelity(run_dir)
                 finals[str(seed)] = summary["final_success"]
                 if settings["classifier"]:

@@ -268,9 +268,16 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     scenes = InitialScenes(cfg.task, cfg.robot_look)
     bar = tqdm(total=cfg.episodes, initial=state["episode"], unit="ep", desc=f"task {cfg.task} ({cfg.reward}{', refined' if refiner is not None else ''})",
                disable=not progress)
-    t_cpu0 = time.process_time()  # this process's; the workers' come from pool.worker_cpu_seconds
-    t_wall0 = time.perf_counter()
-    worker_cpu0 = 0.0
+    clock = {"cpu": time.process_time(), "wall": time.perf_counter(), "workers": 0.0}
+
+    def add_time(pool: EpisodePool) -> None:
+        """Add the time since the last call to the run's totals: this process's processor time plus
+        the simulation workers' (pool.worker_cpu_seconds), and the wall clock."""
+        now = {"cpu": time.process_time(), "wall": time.perf_counter(), "workers": pool.worker_cpu_seconds}
+        state["cpu_seconds"] += now["cpu"] - clock["cpu"] + now["workers"] - clock["workers"]
+        state["wall_seconds"] += now["wall"] - clock["wall"]
+        clock.update(now)
+
     updates_owed = 0.0
     last_losses: dict = {}
 
@@ -330,9 +337,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                     ev["validation_reward"] = val["reward_mean"]
                 # over every leg of a resumed run (the work after the last checkpoint of an interrupted
                 # leg is redone, and counted once)
-                state["cpu_seconds"] += time.process_time() - t_cpu0 + pool.worker_cpu_seconds - worker_cpu0
-                state["wall_seconds"] += time.perf_counter() - t_wall0
-                t_cpu0, t_wall0, worker_cpu0 = time.process_time(), time.perf_counter(), pool.worker_cpu_seconds
+                add_time(pool)
                 ev.update(episode=ep, wall_s=state["wall_seconds"])
                 state["curve"].append(ev)
                 tb.add_scalar("eval/success", ev["success_rate"], ep)
@@ -358,8 +363,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     bar.close()
     tb.close()
     scenes.close()
-    state["cpu_seconds"] += time.process_time() - t_cpu0 + pool.worker_cpu_seconds - worker_cpu0
-    state["wall_seconds"] += time.perf_counter() - t_wall0
+    add_time(pool)
     save(last_path)
     selected = state.get("selected")  # runs resumed from before selection existed may lack it
     summary = {"task": cfg.task, "reward": cfg.reward, "episodes": state["episode"],

@@ -99,10 +99,35 @@ def test_background_clips_show_the_hand_moving_and_nothing_else(tmp_path):
     ds = SthSthDataset(root, "background", clip_len=8, size=64)
     assert len(ds) == 3 and ds.targets() == [-1, -1, -1]
     index = int(bg[0]["id"]) % ID_STRIDE
-    record, _, spec, _ = perform(93, index, 0, background=True)
+    record, _, spec, _ = perform(93, index, 0, kind="background")
     cube = record.positions("cube")
     assert np.abs(cube - cube[0]).max() < 0.01 and not record.contact.any()
     assert np.linalg.norm(record.ee_positions - record.ee_positions[0], axis=1).max() > 0.08
     assert attempt_background(93, index, 0)["success"]
     frames = read_video(root / "videos" / f"{bg[0]['id']}.webm")
     assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean() > 0.5  # the hand moved on screen
+
+
+def test_near_miss_clips_turn_the_task_motion_off_its_direction_and_fail_the_predicate(tmp_path):
+    """Near misses: the task's own motion turned 40-80 degrees about its anchor object; kept (in the
+    background split) only when an object moved and the task's predicate fails. A motion that turning
+    cannot spoil (45 lifts the cube straight up) yields none."""
+    from concept2robot.demos.generate import NEAR_MISS_BASE, attempt_near_miss, clip_kind
+    from concept2robot.tasks import predicates as P
+
+    root = tmp_path / "demos"
+    stats = generate(root, [86, 45], DemoConfig(per_task=1, workers=1, near_miss_per_task=2, max_attempts_factor=2),
+                     progress=False)
+    assert stats["near_miss 86"]["kept"] == 2 and stats["near_miss 45"]["kept"] == 0
+    bg = json.loads((root / "background.json").read_text())
+    assert len(bg) == 2 and all(clip_kind(int(e["id"]) // ID_STRIDE) == ("near_miss", 86) for e in bg)
+    index = int(bg[0]["id"]) % ID_STRIDE
+    demo, scene, spec, _ = perform(86, index, 0, render_every=0)
+    miss, miss_scene, _, _ = perform(86, index, 0, render_every=0, kind="near_miss")
+    assert spec.success(demo, scene) and not spec.success(miss, miss_scene)
+    d_demo, d_miss = P.displacement(demo, "cube")[:2], P.displacement(miss, "cube")[:2]
+    turn = np.degrees(np.arccos(d_demo @ d_miss / np.linalg.norm(d_demo) / np.linalg.norm(d_miss)))
+    assert 30 < turn < 90 and np.linalg.norm(d_miss) > 0.05  # the same pull, turned
+    assert attempt_near_miss(86, index, 0)["success"] and NEAR_MISS_BASE + 86 == int(bg[0]["id"]) // ID_STRIDE
+    with pytest.raises(ValueError, match="clip kind"):
+        perform(86, 0, 0, render_every=0, kind="nearmiss")

@@ -15,6 +15,9 @@ def register(sub) -> None:
                    help="also this many unlabelled 'nothing happens' clips per empty-handed task scene (split "
                         "'background': the hand moves beside the objects and touches none; for "
                         "`c2r classifier train --background-weight`)")
+    g.add_argument("--near-miss-per-task", type=int, default=0,
+                   help="also this many unlabelled near misses per task (split 'background'): the task's own "
+                        "motion turned 40-80 degrees off its direction, kept when it fails the task's predicate")
     g.add_argument("--workers", type=int, default=2)
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--json", action="store_true", help="print the yield table as JSON")
@@ -31,7 +34,8 @@ def cmd_generate(args) -> int:
     tasks = [get_task(t).id for t in args.tasks] if args.tasks else task_ids()
     t0 = time.perf_counter()
     stats = generate(args.out, tasks, DemoConfig(per_task=args.per_task, seed=args.seed, workers=args.workers,
-                                                 background_per_task=args.background_per_task),
+                                                 background_per_task=args.background_per_task,
+                                                 near_miss_per_task=args.near_miss_per_task),
                      progress=not args.json)
     elapsed = time.perf_counter() - t0
     kept = sum(stats[str(t)]["kept"] for t in tasks if str(t) in stats)
@@ -43,7 +47,7 @@ def cmd_generate(args) -> int:
             print(f"{t:>4}  kept {s.get('kept', 0):>4} of {s.get('attempts', 0):>4} attempts "
                   f"(yield {s.get('yield', 0):.2f})  {get_task(t).template}")
         for key, s in stats.items():
-            if key.startswith("background "):
+            if key.startswith(("background ", "near_miss ")):
                 print(f"{key}: kept {s['kept']} of {s['attempts']} attempts")
         print(f"{kept} demonstrations in {elapsed:.0f} s ({kept / max(elapsed, 1e-9):.2f} per s) -> {args.out}")
     short = [t for t in tasks if stats.get(str(t), {}).get("kept", 0) < args.per_task]

@@ -36,6 +36,7 @@ class DemoConfig:
     max_attempts_factor: int = 4  # give up on a task after per_task * factor attempts
     fps: float = 12.0
     background_per_task: int = 0  # unlabelled "nothing happens" clips per task scene (background_tasks)
+    near_miss_per_task: int = 0  # unlabelled near misses per task: its motion turned off its direction
 
 
 MESH_PROBABILITY = 0.25  # a movable box becomes one of pybullet_data's random_urdfs meshes this often
@@ -165,13 +166,50 @@ def background_motion(keys, start: np.ndarray, rng: np.random.Generator):
     return start + shift, [KeyPose(float(t1), points[0], 0.0), KeyPose(float(max(t2, t1 + 0.1)), points[1], 0.0)]
 
 
-def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=None, background: bool = False):
+NEAR_MISS_BASE = 2000  # near-miss clip ids: (NEAR_MISS_BASE + task) * ID_STRIDE + attempt
+NEAR_MISS_TURN = (40.0, 80.0)  # degrees: how far a near miss turns the task's motion about the vertical
+NEAR_MISS_MOVED = 0.03  # m: some object must move at least this much in a near miss
+CLIP_KINDS = ("demo", "background", "near_miss")
+CLIP_STREAMS = {"demo": 31, "background": 37, "near_miss": 41}  # each kind draws its own random stream
+
+
+def clip_kind(key: int) -> tuple[str, int]:
+    """(kind, task id) of a clip-id prefix (video id // ID_STRIDE)."""
+    if key >= NEAR_MISS_BASE:
+        return "near_miss", key - NEAR_MISS_BASE
+    if key >= BACKGROUND_BASE:
+        return "background", key - BACKGROUND_BASE
+    return "demo", key
+
+
+def near_miss_motion(keys, start: np.ndarray, pivot: np.ndarray, rng: np.random.Generator):
+    """The hand's start and the task's key poses turned about the vertical through ``pivot`` (the
+    object the task starts at) by 40-80 degrees either way: the same motion, the same grasp and
+    release, in a direction the task does not allow. Returns (start, keys).
+
+    Why: policies that learnt from the video reward carried and pulled objects diagonally, 40-50
+    degrees off the line the label names (40, 86), and the classifier paid that as much as the
+    demonstrations' own motion; it had never seen a motion in a wrong direction.
+    """
+    angle = np.radians(rng.uniform(*NEAR_MISS_TURN)) * rng.choice([-1.0, 1.0])
+    c, s = np.cos(angle), np.sin(angle)
+    turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    pivot = np.asarray(pivot, float) * [1.0, 1.0, 0.0]
+    return pivot + turn @ (start - pivot), [replace(k, pos=pivot + turn @ (np.asarray(k.pos, float) - pivot)) for k in keys]
+
+
+def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=None, kind: str = "demo"):
     """Perform one randomised attempt: (record, scene, randomised spec, placeholder words).
 
     ``render_every=0`` films only the first and last frame (yield measurements, diagnosis); the
     physics does not depend on it. ``base`` replaces the registered spec (to try a changed script).
-    ``background``: the hand holds nothing and moves beside the objects (:func:`background_motion`).
+    ``kind``: "demo" the task's motion script; "background" the hand holds nothing and moves beside
+    the objects (:func:`background_motion`); "near_miss" the script turned off its direction
+    (:func:`near_miss_motion`).
     """
+    if kind not in CLIP_KINDS:
+        raise ValueError(f"unknown clip kind {kind!r}; use one of {CLIP_KINDS}")
+    background = kind == "background"
     from ..sim.executor import Executor
     from ..sim.world import CameraConfig
     from ..tasks.registry import get_task
@@ -183,7 +221,7 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
     if "world" not in _STATE:
         _worker_init()
     world = _STATE["world"]
-    rng = np.random.default_rng([seed, task_id, index, 31 if not background else 37])
+    rng = np.random.default_rng([seed, task_id, index, CLIP_STREAMS[kind]])
     base = base if base is not None else get_task(task_id)
     spec, words = _randomise_objects(base, rng)
     cam = CameraConfig()
@@ -204,6 +242,8 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
         if background:
             start, keys = background_motion(keys, start, rng)
             held = None
+        elif kind == "near_miss":
+            start, keys = near_miss_motion(keys, start, scene.pos(spec.start.anchor), rng)
         hand.place(start, hold=held)
         hand.set_opening(spec.start.opening)
         path = script_path(keys, start, spec.start.opening, model.steps)
@@ -230,12 +270,21 @@ def attempt(task_id: int, index: int, seed: int) -> dict:
 def attempt_background(task_id: int, index: int, seed: int) -> dict:
     """One background attempt in a task's scene: kept when the hand moved but touched nothing and no
     object moved (outlier exposure for the classifier: clips that show none of its classes)."""
-    record, scene, spec, _ = perform(task_id, index, seed, background=True)
+    record, scene, spec, _ = perform(task_id, index, seed, kind="background")
     still = all(np.linalg.norm(record.positions(n) - record.positions(n)[0], axis=1).max() < BACKGROUND_STILL
                 for n in spec.object_names)
     untouched = not record.contact[1:].any()
     hand_moved = np.linalg.norm(record.ee_positions - record.ee_positions[0], axis=1).max() > 0.08
     return _result(task_id, index, (not record.failed) and still and untouched and hand_moved, record, [])
+
+
+def attempt_near_miss(task_id: int, index: int, seed: int) -> dict:
+    """One near-miss attempt (:func:`near_miss_motion`): kept when the turned motion moved some object
+    but the task's success predicate fails, so the clip shows the task's motion done wrong."""
+    record, scene, spec, _ = perform(task_id, index, seed, kind="near_miss")
+    moved = max(np.linalg.norm(record.positions(n) - record.positions(n)[0], axis=1).max() for n in spec.object_names)
+    ok = (not record.failed) and moved >= NEAR_MISS_MOVED and not spec.success(record, scene)
+    return _result(task_id, index, ok, record, [])
 
 
 def background_tasks(tasks: list[int]) -> list[int]:
@@ -248,22 +297,25 @@ def background_tasks(tasks: list[int]) -> list[int]:
 
 @dataclass(frozen=True)
 class AttemptJob:
-    """One attempt for the worker pool: a demonstration of ``task``, or a background clip in its scene."""
+    """One attempt for the worker pool: a demonstration of ``task``, or an unlabelled clip in its scene
+    (``kind`` "background" or "near_miss")."""
 
     task: int
     index: int
     seed: int
-    background: bool = False
+    kind: str = "demo"
 
 
 def _attempt_job(job: AttemptJob) -> dict:
-    return (attempt_background if job.background else attempt)(job.task, job.index, job.seed)
+    return {"demo": attempt, "background": attempt_background, "near_miss": attempt_near_miss}[job.kind](
+        job.task, job.index, job.seed)
 
 
 def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progress: bool = True) -> dict:
     """Write ``config.per_task`` kept demonstrations per task into ``out`` (and
-    ``config.background_per_task`` background clips per task that starts empty-handed, in the
-    "background" split); returns the yield table (background rows keyed "background ID")."""
+    ``config.background_per_task`` background clips per task that starts empty-handed and
+    ``config.near_miss_per_task`` near misses per task, both in the "background" split); returns the
+    yield table (those rows keyed "background ID" and "near_miss ID")."""
     import multiprocessing as mp
 
     from tqdm import tqdm
@@ -276,13 +328,16 @@ def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progr
     yield_path = out / "yield.json"
     stats = json.loads(yield_path.read_text()) if yield_path.exists() else {}
     bg_tasks = background_tasks(tasks) if config.background_per_task else []
-    done: dict[int, list[int]] = {t: [] for t in tasks + [BACKGROUND_BASE + t for t in bg_tasks]}
+    nm_tasks = list(tasks) if config.near_miss_per_task else []
+    done: dict[int, list[int]] = {t: [] for t in tasks + [BACKGROUND_BASE + t for t in bg_tasks]
+                                  + [NEAR_MISS_BASE + t for t in nm_tasks]}
     for split in ("train", "validation", "background"):
         for e in writer.entries(split):
             vid = int(e["id"])
             if vid // ID_STRIDE in done:
                 done[vid // ID_STRIDE].append(vid % ID_STRIDE)
-    wanted = {t: config.per_task for t in tasks} | {BACKGROUND_BASE + t: config.background_per_task for t in bg_tasks}
+    wanted = ({t: config.per_task for t in tasks} | {BACKGROUND_BASE + t: config.background_per_task for t in bg_tasks}
+              | {NEAR_MISS_BASE + t: config.near_miss_per_task for t in nm_tasks})
     total = sum(wanted.values())
     bar = tqdm(total=total, initial=sum(min(len(v), wanted[k]) for k, v in done.items()), unit="demo",
                desc="demos", disable=not progress)
@@ -291,16 +346,16 @@ def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progr
         pool = mp.get_context("spawn").Pool(config.workers, initializer=_worker_init)
     try:
         for key, want in wanted.items():
-            background = key >= BACKGROUND_BASE
-            task_id = key - BACKGROUND_BASE if background else key
+            kind, task_id = clip_kind(key)
+            background = kind != "demo"  # unlabelled: the "background" split
             spec = get_task(task_id)
             kept = len(done[key])
             next_index = max(done[key], default=-1) + 1
-            st = stats.setdefault(f"background {task_id}" if background else str(task_id), {"attempts": 0, "kept": 0})
+            st = stats.setdefault(f"{kind} {task_id}" if background else str(task_id), {"attempts": 0, "kept": 0})
             limit = want * config.max_attempts_factor
             while kept < want and next_index < limit:
                 wave = list(range(next_index, min(limit, next_index + max(2, 2 * config.workers))))
-                jobs = [AttemptJob(task_id, i, config.seed, background) for i in wave]
+                jobs = [AttemptJob(task_id, i, config.seed, kind) for i in wave]
                 results = pool.map(_attempt_job, jobs) if pool else [_attempt_job(j) for j in jobs]
                 for res in results:  # in attempt order: the kept set does not depend on workers
                     next_index = res["index"] + 1

@@ -7,7 +7,10 @@
 3. held-out top-1 (the validation split: unseen seeds and appearances),
 4. cross-embodiment: the robot oracle's videos classified top-1, per task,
 5. reward fidelity per task: ROC AUC of the video reward separating successful from failed robot
-   episodes (oracle, perturbed oracle and random actions; success by the task's predicate),
+   episodes (oracle, perturbed oracle and random actions; success by the task's predicate), and
+   direction AUC: the oracle's successes against its near misses (the oracle's motion turned 40-80
+   degrees about the hand's start, as `c2r demos generate --near-miss-per-task` turns a demonstration)
+   that fail the predicate: does the reward care which way the object went?
 6. cost: demonstrations per second, clips scored per second, classifier training time.
 """
 from __future__ import annotations
@@ -25,17 +28,30 @@ TABLE1_AND_FIRST20 = [40, 42, 86, 87, 93, 94, 104, 105, 41, 43, 44, 45, 100, 55,
 
 
 def robot_episodes(task: int, n: int, seed0: int, noise: float, kind: str, robot_look: str = "robot"):
-    """Robot episodes (50 frames) of the oracle, the oracle + Gaussian noise, or random actions
-    (``robot_look="hand"``: filmed with the robot painted as the demonstrator)."""
+    """Robot episodes (50 frames) of the oracle, the oracle + Gaussian noise, the oracle's motion
+    turned off its direction ("turned"), or random actions (``robot_look="hand"``: filmed with the
+    robot painted as the demonstrator)."""
+    from concept2robot.demos.generate import near_miss_motion
     from concept2robot.envs.pool import EpisodePool, Job
     from concept2robot.tasks.registry import get_task
     from concept2robot.tasks.runtime import TaskInstance
+    from concept2robot.tasks.spec import script_path
     from concept2robot.trajectory import TrajectoryModel
 
     model = TrajectoryModel()
     low, high = model.action_low_high()
     jobs = []
-    if kind == "perturbed":
+    if kind == "turned":
+        spec = get_task(task)
+        inst = TaskInstance(spec, render_every=0)
+        rng = np.random.default_rng([task, seed0, 41])
+        for s in range(seed0, seed0 + n):
+            scene = inst.reset(s)
+            _, keys = near_miss_motion(spec.script(scene), scene.hand_start, scene.hand_start, rng)
+            goal, forces = model.forces_for_path(script_path(keys, scene.hand_start, scene.opening, model.steps))
+            jobs.append(Job(task, s, np.clip(model.join(goal, forces), low, high)))
+        inst.world.close()
+    elif kind == "perturbed":
         inst = TaskInstance(get_task(task), render_every=0)
         rng = np.random.default_rng([task, seed0])
         for s in range(seed0, seed0 + n):
@@ -65,7 +81,7 @@ def main() -> None:
 
     from concept2robot.demos.generate import DemoConfig, generate
     from concept2robot.rewards.reward import VideoClassifierReward
-    from concept2robot.rewards.training import evaluate_classifier, train_classifier
+    from concept2robot.rewards.training import evaluate_classifier, resolve_checkpoint, train_classifier
 
     cost = {}
     if not (Path(args.data) / "train.json").exists():
@@ -74,7 +90,7 @@ def main() -> None:
         cost["demos_per_s"] = sum(s["kept"] for s in stats.values()) / (time.perf_counter() - t0)
     yield_path = Path(args.data) / "yield.json"
     demo_yield = json.loads(yield_path.read_text()) if yield_path.exists() else {}
-    if not Path(args.ckpt).exists():
+    if not resolve_checkpoint(args.ckpt).exists():  # "builtin": the shipped classifier
         t0 = time.perf_counter()
         train_classifier(args.data, "compact", args.ckpt, epochs=args.epochs, seed=0, num_threads=1)
         cost["classifier_train_s"] = time.perf_counter() - t0
@@ -87,11 +103,19 @@ def main() -> None:
         oracle = robot_episodes(task, args.robot_episodes, 2000, 0.0, "oracle", args.robot_look)
         perturbed = robot_episodes(task, args.robot_episodes, 3000, 0.5, "perturbed", args.robot_look)
         rand = robot_episodes(task, args.robot_episodes, 4000, 0.0, "random", args.robot_look)
+        turned = robot_episodes(task, args.robot_episodes, 2000, 0.0, "turned", args.robot_look)
         episodes = [r for r in oracle + perturbed + rand if not r.record.failed]
         t0 = time.perf_counter()
         probs = reward.probabilities([r.record.frames for r in episodes])
         score_time += time.perf_counter() - t0
         scored += len(episodes)
+        ok_oracle = [r for r in oracle if r.success]
+        misses = [r for r in turned if not r.record.failed and not r.success]
+        direction_auc = None
+        if ok_oracle and misses:
+            p_ok = reward.probabilities([r.record.frames for r in ok_oracle])[:, task]
+            p_miss = reward.probabilities([r.record.frames for r in misses])[:, task]
+            direction_auc = roc_auc(p_ok, p_miss)
         n_or = sum(1 for r in oracle if not r.record.failed)
         top1 = probs[:n_or].argmax(1) == task
         robot_correct += int(top1.sum())
@@ -102,8 +126,10 @@ def main() -> None:
         per_task[task] = {"robot_top1": float(top1.mean()) if n_or else None,
                           "heldout_top1": heldout.get("per_class_id", {}).get(str(task)),
                           "fidelity_auc": fidelity[task], "positives": int(succ.sum()), "negatives": int((~succ).sum()),
+                          "direction_auc": direction_auc, "near_misses": len(misses),
                           "demo_yield": demo_yield.get(str(task), {}).get("yield")}
-        print(f"task {task}: robot top-1 {per_task[task]['robot_top1']}, AUC {fidelity[task]}", flush=True)
+        print(f"task {task}: robot top-1 {per_task[task]['robot_top1']}, AUC {fidelity[task]}, "
+              f"direction AUC {direction_auc} ({len(misses)} near misses)", flush=True)
     cost["clips_scored_per_s"] = scored / max(score_time, 1e-9)
     aucs = [v for v in fidelity.values() if v is not None]
     result = {
@@ -117,6 +143,7 @@ def main() -> None:
         "fidelity_auc": {str(k): v for k, v in fidelity.items()},
         "fidelity_auc_below_0.8": [k for k, v in fidelity.items() if v is not None and v < 0.8],
         "fidelity_auc_mean": float(np.mean(aucs)) if aucs else None,
+        "direction_auc": {str(k): v["direction_auc"] for k, v in per_task.items()},
         "per_task": {str(k): v for k, v in per_task.items()}, "cost": cost,
     }
     Path(args.out).write_text(json.dumps(result, indent=1))

@@ -9,6 +9,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
 
@@ -260,18 +262,27 @@ def classifier_variants_section(variants: dict[str, dict]) -> list[str]:
              "Reward fidelity (ROC AUC of the video reward, successful vs failed robot episodes: oracle, perturbed "
              "oracle, random) per task. `cls20v2`: the 20-task classifier retrained after 93/94's start changed; "
              "`cls20bg`: the same data plus 200 background clips, with outlier exposure (`--background-weight 0.5`); "
-             "`cls80`: all 80 tasks (`data/demos78`, 40 demonstrations each, 675 background clips), warm-started from cls20bg. "
+             "`cls80`: all 80 tasks (`data/demos78`, 40 demonstrations each, 675 background clips), warm-started from cls20bg; "
+             "`builtin`: cls80 as shipped (float16); `cls80nm`: builtin fine-tuned for 8 epochs (lr 3e-4, outlier "
+             "exposure 0.5) on `data/nm80`: 10 new demonstrations per task, 108 background clips and 296 near misses "
+             "(`c2r demos generate --near-miss-per-task 6`: the task's motion turned 40-80 degrees, failing its "
+             "predicate). Held-out top-1 is on each file's own `--data` validation split. *Direction AUC*: the "
+             "robot oracle's successes against its own motion turned 40-80 degrees about the hand's start (failing "
+             "the predicate), mean over the 8 tasks (files from before it existed: -). "
              "Look: how the robot's episodes were filmed. Robot top-1: the oracle's videos classified right, over the 8 "
              "tasks (classifier.json: over its 20). These episodes are the oracle's and its perturbations: "
              "every row separates them well, yet policies found motions that fool each classifier (the "
              "own-episode AUC of the stage-1 table is the telling figure). Commands: " + "; ".join(
                  f"`{v['command']}`" for k, v in variants.items() if k != "classifier.json"), "",
-             "| file | classifier | look | held-out top-1 | robot top-1 | " + " | ".join(f"AUC {t}" for t in tasks) + " |",
-             "|---|---|---|---|---|" + "---|" * len(tasks)]
+             "| file | classifier | look | held-out top-1 | robot top-1 | " + " | ".join(f"AUC {t}" for t in tasks)
+             + " | direction AUC |",
+             "|---|---|---|---|---|" + "---|" * len(tasks) + "---|"]
     for name, v in variants.items():
         auc = v.get("fidelity_auc", {})
+        direction = [x for x in v.get("direction_auc", {}).values() if x is not None]
         lines.append(f"| {name} | `{v.get('ckpt', '-')}` | {v.get('robot_look', 'robot')} | {fmt(v['heldout_top1'])} | "
-                     f"{fmt(v['robot_top1'])} | " + " | ".join(fmt(auc.get(str(t))) for t in tasks) + " |")
+                     f"{fmt(v['robot_top1'])} | " + " | ".join(fmt(auc.get(str(t))) for t in tasks)
+                     + f" | {fmt(float(np.mean(direction))) if direction else '-'} |")
     return lines + [""]
 
 

@@ -54,6 +54,19 @@ def test_train_resume_eval(tmp_path, capsys):
     assert main(["eval", "--policy", str(run), "--task", "87", "--episodes", "4", "--workers", "1", "--json"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert res["task"] == 87 and 0.0 <= res["success_rate"] <= res["reference_success_rate"] <= 1.0
+    # --per-episode: one row per scene that adds up to the summary and says what happened to the cube
+    assert main(["eval", "--policy", str(run), "--task", "87", "--episodes", "3", "--workers", "1", "--json",
+                 "--per-episode"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    rows = res["per_episode"]
+    assert [r["seed"] for r in rows] == [EVAL_SEED_BASE + i for i in range(3)]
+    assert np.mean([r["success"] for r in rows]) == res["success_rate"]
+    assert np.mean([r["reference_success"] for r in rows]) == res["reference_success_rate"]
+    for r in rows:
+        cube = r["objects"]["cube"]
+        assert len(r["goal"]) == 7 and len(cube["displacement"]) == 3 and isinstance(cube["held_at_end"], bool)
+        # 87's predicate needs the cube held and moved more than 10 cm left (-y)
+        assert not r["success"] or (cube["held_at_end"] and cube["displacement"][1] < -0.1)
     # scene by scene (benchmarks/cem_probe.py): the per-episode record agrees with the summary, and the
     # actor-only actions are the actor's deterministic ones on those scenes
     scenes = InitialScenes(45)

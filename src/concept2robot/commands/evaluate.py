@@ -16,6 +16,9 @@ def register(sub) -> None:
     p.add_argument("--no-cem", action="store_true")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--device", default=None, help="cpu or cuda (default: the device it was trained on)")
+    p.add_argument("--per-episode", action="store_true",
+                   help="also each scene: seed, success (and the reference predicate's), the goal the policy chose, "
+                        "and each object's displacement and whether it is held at the end")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_eval)
 
@@ -30,14 +33,30 @@ def cmd_eval(args) -> int:
     look = ckpt["config"].get("robot_look", "robot")  # the policy sees what it was trained on
     scenes = InitialScenes(task, look)
     with EpisodePool(workers=args.workers, render_every=0, goal_only=learner.config.goal_only, robot_look=look) as pool:
-        res = evaluate_policy(learner, task, args.episodes, pool, scenes, use_cem=not args.no_cem)
+        res = evaluate_policy(learner, task, args.episodes, pool, scenes, use_cem=not args.no_cem,
+                              per_episode=args.per_episode)
     scenes.close()
     res = {"task": task, "policy": str(args.policy), "checkpoint": ckpt["loaded_from"].removesuffix(".pt"), **res}
+    if args.per_episode:
+        res["per_episode"] = per_episode_rows(res.pop("per_episode"))
     if args.json:
         print(json.dumps(res))
     else:
         ref = res["reference_success_rate"]
         ref_text = "" if ref is None else f"; by the reference implementation's looser predicate {ref:.2f}"
+        for row in res.get("per_episode", []):
+            moved = ", ".join(f"{name} moved {[round(v * 100, 1) for v in o['displacement']]} cm"
+                              f"{' (held)' if o['held_at_end'] else ''}" for name, o in row["objects"].items())
+            print(f"  seed {row['seed']}: {'success' if row['success'] else 'failure'}; {moved}; "
+                  f"goal {row['goal']}")
         print(f"task {task}: success {res['success_rate']:.2f} over {res['episodes']} episodes "
               f"({res['blowups']} physics blow-ups){ref_text}")
     return 0
+
+
+def per_episode_rows(per: dict) -> list[dict]:
+    """evaluate_policy's per-episode columns as one row per scene; of the action, only the goal (7 numbers)."""
+    ref = per["reference_success"] or [None] * len(per["seeds"])
+    return [{"seed": seed, "success": ok, "reference_success": r, "goal": [round(float(v), 3) for v in action[:7]],
+             "objects": objects}
+            for seed, ok, r, action, objects in zip(per["seeds"], per["success"], ref, per["actions"], per["objects"])]

@@ -155,13 +155,23 @@ class InitialScenes:
         self.world.close()
 
 
+def object_outcomes(record) -> dict:
+    """What an episode did to each tracked object: {name: {displacement [x, y, z] m, held_at_end}}."""
+    from ..tasks import predicates as P
+
+    return {name: {"displacement": [round(float(v), 4) for v in P.displacement(record, name)],
+                   "held_at_end": P.held_at_end(record, name)} for name in record.object_names}
+
+
 def evaluate_policy(learner: DDPGCEM, task: int, episodes: int, pool, scenes: InitialScenes,
                     use_cem: bool = True, reward_model=None, seed_base: int = EVAL_SEED_BASE,
                     per_episode: bool = False) -> dict:
     """Success rate (and mean reward) of the deterministic policy on fixed held-out seeds.
 
-    ``per_episode``: also return ``per_episode`` = {seeds, success, reward (lists), actions (E, A) array}, for
-    scene-by-scene comparisons of two policies or two ways of acting on the same scenes.
+    ``per_episode``: also return ``per_episode`` = {seeds, success, reference_success, reward (lists),
+    objects (per episode: each tracked object's displacement in m and whether it is held at the end),
+    actions (E, A) array}, for scene-by-scene comparisons of two policies or two ways of acting on the
+    same scenes, and to see how a policy fails (which way it moved what).
 
     CEM samples from the learner's generator; a fixed one here makes an evaluation repeatable
     (the best checkpoint reproduces its score) and leaves the training stream untouched.
@@ -172,7 +182,7 @@ def evaluate_policy(learner: DDPGCEM, task: int, episodes: int, pool, scenes: In
 
     instruction = get_task(task).template
     seeds = [seed_base + i for i in range(episodes)]
-    successes, reference, rewards, blowups, taken = [], [], [], 0, []
+    successes, reference, rewards, blowups, taken, objects = [], [], [], 0, [], []
     train_rng, learner.rng = learner.rng, np.random.default_rng([seed_base, 4242])
     try:
         for start in range(0, episodes, 16):
@@ -185,6 +195,8 @@ def evaluate_policy(learner: DDPGCEM, task: int, episodes: int, pool, scenes: In
             reference += [r.record.extras.get("reference_success") for r in results]
             blowups += sum(r.record.failed for r in results)
             rewards += list(score_records(reward_model, [r.record for r in results]))
+            if per_episode:
+                objects += [object_outcomes(r.record) for r in results]
     finally:
         learner.rng = train_rng
     has_reference = all(x is not None for x in reference)
@@ -193,7 +205,9 @@ def evaluate_policy(learner: DDPGCEM, task: int, episodes: int, pool, scenes: In
            # the reference implementation's looser predicate (Table I tasks only), for comparison with the paper
            "reference_success_rate": float(np.mean(reference)) if has_reference else None}
     if per_episode:
-        res["per_episode"] = {"seeds": seeds, "success": [bool(x) for x in successes], "reward": [float(x) for x in rewards],
+        res["per_episode"] = {"seeds": seeds, "success": [bool(x) for x in successes],
+                              "reference_success": reference if has_reference else None,
+                              "reward": [float(x) for x in rewards], "objects": objects,
                               "actions": np.concatenate(taken)}
     return res
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +36,7 @@ def robot_episodes(task: int, n: int, seed0: int, noise: float, kind: str, robot
     from concept2robot.envs.pool import EpisodePool, Job
     from concept2robot.tasks.registry import get_task
     from concept2robot.tasks.runtime import TaskInstance
-    from concept2robot.tasks.spec import script_path
+    from concept2robot.tasks.spec import oracle_action
     from concept2robot.trajectory import TrajectoryModel
 
     model = TrajectoryModel()
@@ -45,11 +46,9 @@ def robot_episodes(task: int, n: int, seed0: int, noise: float, kind: str, robot
         spec = get_task(task)
         inst = TaskInstance(spec, render_every=0)
         rng = np.random.default_rng([task, seed0, 41])
+        turned = replace(spec, script=lambda sc: near_miss_motion(spec.script(sc), sc.hand_start, sc.hand_start, rng)[1])
         for s in range(seed0, seed0 + n):
-            scene = inst.reset(s)
-            _, keys = near_miss_motion(spec.script(scene), scene.hand_start, scene.hand_start, rng)
-            goal, forces = model.forces_for_path(script_path(keys, scene.hand_start, scene.opening, model.steps))
-            jobs.append(Job(task, s, np.clip(model.join(goal, forces), low, high)))
+            jobs.append(Job(task, s, oracle_action(turned, inst.reset(s), model)))
         inst.world.close()
     elif kind == "perturbed":
         inst = TaskInstance(get_task(task), render_every=0)
@@ -109,14 +108,12 @@ def main() -> None:
         probs = reward.probabilities([r.record.frames for r in episodes])
         score_time += time.perf_counter() - t0
         scored += len(episodes)
-        ok_oracle = [r for r in oracle if r.success]
+        n_or = sum(1 for r in oracle if not r.record.failed)  # episodes[:n_or] are the oracle's
+        ok_oracle = probs[:n_or, task][[r.success for r in episodes[:n_or]]]
         misses = [r for r in turned if not r.record.failed and not r.success]
         direction_auc = None
-        if ok_oracle and misses:
-            p_ok = reward.probabilities([r.record.frames for r in ok_oracle])[:, task]
-            p_miss = reward.probabilities([r.record.frames for r in misses])[:, task]
-            direction_auc = roc_auc(p_ok, p_miss)
-        n_or = sum(1 for r in oracle if not r.record.failed)
+        if len(ok_oracle) and misses:
+            direction_auc = roc_auc(ok_oracle, reward.probabilities([r.record.frames for r in misses])[:, task])
         top1 = probs[:n_or].argmax(1) == task
         robot_correct += int(top1.sum())
         robot_total += n_or

@@ -169,8 +169,7 @@ def background_motion(keys, start: np.ndarray, rng: np.random.Generator):
 NEAR_MISS_BASE = 2000  # near-miss clip ids: (NEAR_MISS_BASE + task) * ID_STRIDE + attempt
 NEAR_MISS_TURN = (40.0, 80.0)  # degrees: how far a near miss turns the task's motion about the vertical
 NEAR_MISS_MOVED = 0.03  # m: some object must move at least this much in a near miss
-CLIP_KINDS = ("demo", "background", "near_miss")
-CLIP_STREAMS = {"demo": 31, "background": 37, "near_miss": 41}  # each kind draws its own random stream
+CLIP_STREAMS = {"demo": 31, "background": 37, "near_miss": 41}  # the clip kinds; each draws its own random stream
 
 
 def clip_kind(key: int) -> tuple[str, int]:
@@ -207,9 +206,8 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
     the objects (:func:`background_motion`); "near_miss" the script turned off its direction
     (:func:`near_miss_motion`).
     """
-    if kind not in CLIP_KINDS:
-        raise ValueError(f"unknown clip kind {kind!r}; use one of {CLIP_KINDS}")
-    background = kind == "background"
+    if kind not in CLIP_STREAMS:
+        raise ValueError(f"unknown clip kind {kind!r}; use one of {tuple(CLIP_STREAMS)}")
     from ..sim.executor import Executor
     from ..sim.world import CameraConfig
     from ..tasks.registry import get_task
@@ -239,7 +237,7 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
         scene = Scene(spec.id, index, poses, dict(world.object_specs), start, spec.start.opening, held, joints)
         model = TrajectoryModel()
         keys = _time_warp(spec.demo_script(scene), float(rng.uniform(*TIME_WARP)), spec.demo.timing, model.steps)
-        if background:
+        if kind == "background":
             start, keys = background_motion(keys, start, rng)
             held = None
         elif kind == "near_miss":
@@ -271,8 +269,7 @@ def attempt_background(task_id: int, index: int, seed: int) -> dict:
     """One background attempt in a task's scene: kept when the hand moved but touched nothing and no
     object moved (outlier exposure for the classifier: clips that show none of its classes)."""
     record, scene, spec, _ = perform(task_id, index, seed, kind="background")
-    still = all(np.linalg.norm(record.positions(n) - record.positions(n)[0], axis=1).max() < BACKGROUND_STILL
-                for n in spec.object_names)
+    still = _largest_travel(record, spec.object_names) < BACKGROUND_STILL
     untouched = not record.contact[1:].any()
     hand_moved = np.linalg.norm(record.ee_positions - record.ee_positions[0], axis=1).max() > 0.08
     return _result(task_id, index, (not record.failed) and still and untouched and hand_moved, record, [])
@@ -282,9 +279,17 @@ def attempt_near_miss(task_id: int, index: int, seed: int) -> dict:
     """One near-miss attempt (:func:`near_miss_motion`): kept when the turned motion moved some object
     but the task's success predicate fails, so the clip shows the task's motion done wrong."""
     record, scene, spec, _ = perform(task_id, index, seed, kind="near_miss")
-    moved = max(np.linalg.norm(record.positions(n) - record.positions(n)[0], axis=1).max() for n in spec.object_names)
-    ok = (not record.failed) and moved >= NEAR_MISS_MOVED and not spec.success(record, scene)
+    moved = _largest_travel(record, spec.object_names) >= NEAR_MISS_MOVED
+    ok = (not record.failed) and moved and not spec.success(record, scene)
     return _result(task_id, index, ok, record, [])
+
+
+def _largest_travel(record, names) -> float:
+    """How far (m) the object that strayed furthest from its start ever got."""
+    return max(float(np.linalg.norm(record.positions(n) - record.positions(n)[0], axis=1).max()) for n in names)
+
+
+ATTEMPTS = {"demo": attempt, "background": attempt_background, "near_miss": attempt_near_miss}  # per clip kind
 
 
 def background_tasks(tasks: list[int]) -> list[int]:
@@ -307,8 +312,7 @@ class AttemptJob:
 
 
 def _attempt_job(job: AttemptJob) -> dict:
-    return {"demo": attempt, "background": attempt_background, "near_miss": attempt_near_miss}[job.kind](
-        job.task, job.index, job.seed)
+    return ATTEMPTS[job.kind](job.task, job.index, job.seed)
 
 
 def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progress: bool = True) -> dict:

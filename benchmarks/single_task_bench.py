@@ -168,28 +168,29 @@ def main() -> None:
                     references[str(seed)] = summary["curve"][-1]["reference_success_rate"]
                 curves[str(seed)] = [(c["episode"], c["success_rate"], round(c["reward_mean"], 4)) for c in summary["curve"]]
                 print(f"task {task} {key} seed {seed}: final {finals[str(seed)]} (best {bests[str(seed)]})", flush=True)
-            entry = {
-                "success": float(np.mean(list(finals.values()))), "best_success": float(np.mean(list(bests.values()))),
-                "per_seed": finals, "best_per_seed": bests, "episodes": args.episodes,
-                # processor time of the runs, summed over seeds (run_cpu_seconds)
-                "cpu_hours": round(cpu_seconds / 3600, 3), "curves": curves, "own_episodes": fidelity,
-                "overrides": overrides, "settings": settings,
-                "command": command,
-            }
-            entry["code_per_seed"] = code  # the commit each seed's run trained with (seeds run before
-            # this was recorded have none)
-            if classifiers:  # rows moved under a plain key kept their first seeds' full-precision original
-                entry["classifier_per_seed"] = classifiers
-            entry["cpu_measure_per_seed"] = cpu_measure
-            if selected:
-                entry["selected_per_seed"] = selected
-                entry["selected_success"] = float(np.mean(list(selected.values())))
-            if references:  # the reference implementation's looser predicate on the same final evaluation
-                entry["reference_per_seed"] = references
-                entry["reference_success"] = float(np.mean(list(references.values())))
-            result = json.loads(out.read_text()) if out.exists() else {}  # another command may have written since
-            result.setdefault(str(task), {})[key] = entry
-            out.write_text(json.dumps(result, indent=1))
+                # written after every seed: a command killed part-way keeps the seeds it finished
+                entry = {
+                    "success": float(np.mean(list(finals.values()))), "best_success": float(np.mean(list(bests.values()))),
+                    "per_seed": finals, "best_per_seed": bests, "episodes": args.episodes,
+                    # processor time of the runs, summed over seeds (run_cpu_seconds)
+                    "cpu_hours": round(cpu_seconds / 3600, 3), "curves": curves, "own_episodes": fidelity,
+                    "overrides": overrides, "settings": settings,
+                    "command": command,
+                }
+                entry["code_per_seed"] = code  # the commit each seed's run trained with (seeds run before
+                # this was recorded have none)
+                if classifiers:  # rows moved under a plain key kept their first seeds' full-precision original
+                    entry["classifier_per_seed"] = classifiers
+                entry["cpu_measure_per_seed"] = cpu_measure
+                if selected:
+                    entry["selected_per_seed"] = selected
+                    entry["selected_success"] = float(np.mean(list(selected.values())))
+                if references:  # the reference implementation's looser predicate on the same final evaluation
+                    entry["reference_per_seed"] = references
+                    entry["reference_success"] = float(np.mean(list(references.values())))
+                result = json.loads(out.read_text()) if out.exists() else {}  # another command may have written since
+                result.setdefault(str(task), {})[key] = entry
+                out.write_text(json.dumps(result, indent=1))
             print(f"task {task} {key}: success {entry['success']:.2f} over seeds {sorted(finals)}", flush=True)
 
 

@@ -330,6 +330,27 @@ def limits_section(f: dict) -> list[str]:
     return lines + [""]
 
 
+def depth_section(f: dict) -> list[str]:
+    """depth_probe.json: the reward of each task's straight motion shifted along the camera's axis."""
+    rows = [(name, int(task), e) for name, tasks in f.items() for task, e in tasks.items()]
+    commands = sorted({e["command"] for _, _, e in rows})
+    offsets = list(next(iter(rows))[2]["offsets"])
+    lines = ["#### Does the reward see motion along the camera's axis? (`benchmarks/results/depth_probe.json`)", "",
+             "Each task's reference goal (the constant goal-only action of the limits probe, which meets the "
+             "predicate) acts on the same held-out scenes with its goal moved along world x, the camera's axis "
+             "(+: towards the camera), and the classifier scores each video (`benchmarks/depth_probe.py`). Each "
+             "cell: the mean reward, then in brackets the success by our predicate / the reference implementation's. "
+             "*Bias*: the reward at +10 cm minus the reward at 0; > 0 means the reward pays a drift towards the "
+             "camera, the failure of 42 and 86 seed 3 with forces. Commands:", ""]
+    lines += [f"    {c}" for c in commands] + [""]
+    lines += ["| classifier | task | " + " | ".join(f"x {o} m" for o in offsets) + " | bias |",
+              "|---|---|" + "---|" * (len(offsets) + 1)]
+    for name, task, e in sorted(rows, key=lambda r: (r[1], r[0] != "builtin", r[0])):
+        cells = [f"{fmt(v['reward'], 3)} ({fmt(v['success'])}/{fmt(v['reference_success'])})" for v in e["offsets"].values()]
+        lines.append(f"| {name} | {task} | " + " | ".join(cells) + f" | {e['bias_towards_camera']:+.3f} |")
+    return lines + [""]
+
+
 CEM_VARIANTS = {"64/6/0.1/best": "CEM (default)", "64/6/0.1/mean": "CEM, elite mean", "256/10/0.3/best": "CEM, wide"}
 
 
@@ -393,7 +414,8 @@ def main() -> None:
                      ("tasks_check.json", tasks_section),
                      ("classifier.json", classifier_section), ("demo_yield.json", yield_section),
                      ("fooling_probe.json", fooling_section), ("single_task.json", single_section),
-                     ("limits_probe.json", limits_section), ("cem_probe.json", cem_section),
+                     ("limits_probe.json", limits_section), ("depth_probe.json", depth_section),
+                     ("cem_probe.json", cem_section),
                      ("single_task_tuning.json", tuning_section)):
         data = load(name)
         if data:

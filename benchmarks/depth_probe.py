@@ -2,6 +2,7 @@
 task, shifted towards (+x) or away from (-x) the camera, scored by a classifier.
 
     .venv/bin/python benchmarks/depth_probe.py --classifier builtin [--tasks 40 42 ...] [--scenes 10]
+    .venv/bin/python benchmarks/depth_probe.py --classifier builtin --policy runs/bench_single/86_video_s3 [--checkpoint last]
 
 Why: stage-1 policies with forces fail by adding a large component along the camera's axis to the
 right motion (42 carries the block 16-28 cm towards the camera, 86 seed 3 pulls 38 deg towards it).
@@ -12,6 +13,11 @@ same held-out scenes with its goal's x moved by each offset. Per offset: the mea
 predicate and the reference implementation's. *Bias towards the camera*: the reward at +10 cm minus the
 reward at 0 (> 0: the reward pays a drift towards the camera, which then fails our predicate).
 Results go to benchmarks/results/depth_probe.json, keyed by classifier name and task.
+
+``--policy RUN``: a trained policy's own actions instead (actor + CEM, goal and forces), first as they
+are, then with the goal's x set to each of POLICY_X (m, the start-relative goal). If the reward pays the
+policy's own off-line x more than an x that meets the predicate, a better optimiser of this reward
+would not fix the failure: the reward limits it. Keyed ``policy:<run name>:<checkpoint>`` and classifier.
 """
 from __future__ import annotations
 
@@ -25,6 +31,17 @@ import numpy as np
 from limits_probe import REFERENCE_GOALS
 
 OFFSETS = (-0.2, -0.1, 0.0, 0.1, 0.2)  # m along world x: + is towards the camera
+POLICY_X = (-0.2, -0.1, 0.0, 0.1, 0.2)  # goal x (m) put in place of a policy's own
+
+
+def outcome(results, reward) -> dict:
+    """Mean reward, both predicates and the mean displacement of the task's last object (the moved one)."""
+    r = reward.score([q.record for q in results])
+    moved = np.mean([q.record.positions(q.record.object_names[-1])[-1] - q.record.positions(q.record.object_names[-1])[0]
+                     for q in results], axis=0)
+    return {"reward": round(float(r.mean()), 4), "success": float(np.mean([q.success for q in results])),
+            "reference_success": float(np.mean([bool(q.record.extras.get("reference_success")) for q in results])),
+            "moved": [round(float(v), 3) for v in moved]}
 
 
 def main() -> None:
@@ -33,6 +50,8 @@ def main() -> None:
     ap.add_argument("--name", default=None, help="result key (default: the classifier's run directory or 'builtin')")
     ap.add_argument("--tasks", type=int, nargs="+", default=sorted(REFERENCE_GOALS))
     ap.add_argument("--scenes", type=int, default=10, help="held-out test scenes per task and offset")
+    ap.add_argument("--policy", default=None, help="a run directory: probe its policy's actions instead")
+    ap.add_argument("--checkpoint", choices=["selected", "best", "last"], default="last")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "depth_probe.json"))
     args = ap.parse_args()
@@ -52,6 +71,9 @@ def main() -> None:
     result = json.loads(out.read_text()) if out.exists() else {}
     command = (f"python benchmarks/depth_probe.py --classifier {args.classifier} --tasks {' '.join(map(str, args.tasks))} "
                f"--scenes {args.scenes}")
+    if args.policy:
+        probe_policy(args, name, reward, seeds, result, out)
+        return
     bar = tqdm(total=len(args.tasks) * len(OFFSETS), unit="offset", desc=f"depth probe ({name})")
     with EpisodePool(workers=args.workers, render_every=3, robot_look="robot", goal_only=True) as pool:
         for task in args.tasks:
@@ -61,12 +83,8 @@ def main() -> None:
                 actions = np.zeros((len(seeds), action_dim), np.float32)
                 actions[:, :7] = REFERENCE_GOALS[task]
                 actions[:, 0] += dx
-                res = pool.run([Job(task, s, a, keep_frames=True) for s, a in zip(seeds, actions)])
-                r = reward.score([q.record for q in res])
-                rows[f"{dx:+.1f}"] = {"reward": round(float(r.mean()), 4),
-                                      "success": float(np.mean([q.success for q in res])),
-                                      "reference_success": float(np.mean([bool(q.record.extras.get("reference_success"))
-                                                                          for q in res]))}
+                rows[f"{dx:+.1f}"] = outcome(pool.run([Job(task, s, a, keep_frames=True) for s, a in zip(seeds, actions)]),
+                                             reward)
                 bar.update(1)
             best = max(rows, key=lambda k: rows[k]["reward"])
             entry = {"offsets": rows, "best_offset": float(best),
@@ -78,6 +96,38 @@ def main() -> None:
                       ", ".join(f"{k}: {v['reward']:.3f}" for k, v in rows.items()) +
                       f"; best {best}, bias towards the camera {entry['bias_towards_camera']:+.3f}")
     bar.close()
+
+
+def probe_policy(args, name: str, reward, seeds: list[int], result: dict, out: Path) -> None:
+    """The policy's own actions, then the same with the goal's x replaced by each of POLICY_X."""
+    from concept2robot.envs.pool import EpisodePool, Job
+    from concept2robot.learn.single_task import InitialScenes, load_policy
+
+    learner, ckpt = load_policy(args.policy, args.checkpoint)
+    task = int(ckpt["task"])
+    scenes = InitialScenes(task, ckpt["config"].get("robot_look", "robot"))
+    actions = learner.act(scenes.images(seeds), [ckpt["instruction"]] * len(seeds), explore=False, use_cem=True)
+    scenes.close()
+    t0 = time.perf_counter()
+    rows = {}
+    with EpisodePool(workers=args.workers, render_every=3, robot_look="robot", goal_only=learner.config.goal_only) as pool:
+        for x in (None, *POLICY_X):
+            a = actions.copy()
+            if x is not None:
+                a[:, 0] = x
+            rows["own" if x is None else f"{x:+.1f}"] = outcome(pool.run([Job(task, s, q, keep_frames=True)
+                                                                          for s, q in zip(seeds, a)]), reward)
+    best = max(rows, key=lambda k: rows[k]["reward"])
+    meets = [k for k in rows if k != "own" and rows[k]["success"] >= 0.8]
+    entry = {"task": task, "goal": [round(float(v), 3) for v in np.mean(actions[:, :7], 0)], "rows": rows,
+             "best": best, "best_meeting_predicate": max(meets, key=lambda k: rows[k]["reward"]) if meets else None,
+             "scenes": len(seeds), "seconds": round(time.perf_counter() - t0, 1),
+             "command": f"python benchmarks/depth_probe.py --classifier {args.classifier} --policy {args.policy} "
+                        f"--checkpoint {args.checkpoint} --scenes {args.scenes}"}
+    result.setdefault(name, {})[f"policy:{Path(args.policy).name}:{args.checkpoint}"] = entry
+    out.write_text(json.dumps(result, indent=1))
+    print(f"{name} {Path(args.policy).name} ({args.checkpoint}, goal x {entry['goal'][0]:+.2f}): " +
+          ", ".join(f"{k}: {v['reward']:.3f} ({v['success']:.2f})" for k, v in rows.items()) + f"; best {best}")
 
 
 if __name__ == "__main__":

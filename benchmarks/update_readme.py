@@ -192,7 +192,7 @@ def single_section(s: dict) -> list[str]:
              "the newest 150 episodes; own-episode AUC then uses the final refined classifier). A `_hand` suffix: "
              "the robot painted as the demonstrator in every frame (`--robot-look hand`); `_h5`: 5 critic heads, "
              "pessimism 2; `_no_cem`: CEM off (`--no-cem`); `_bg`: the classifier trained with outlier exposure on "
-             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`, now the default); `_3k`: 3000 episodes; `_motions`: `explore_motions=0.25` (a quarter of the forces stage's exploring episodes act a random key-pose motion); `_nogrip`: no gripper cost (`gripper_cost=0`); `_nm`: the classifier `runs/cls80nm` (the shipped one fine-tuned with near misses, see 'Eight tools'); `_fpen`: `actor_force_penalty=1.0`; `_ens`: an ensemble reward, the geometric "
+             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_acost`: the defaults plus `action_cost=0.2` (`--set action_cost=0.2`: the reference's reward shaping, a price on the motion's size, with the gripper cost kept); `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`, now the default); `_3k`: 3000 episodes; `_motions`: `explore_motions=0.25` (a quarter of the forces stage's exploring episodes act a random key-pose motion); `_nogrip`: no gripper cost (`gripper_cost=0`); `_nm`: the classifier `runs/cls80nm` (the shipped one fine-tuned with near misses, see 'Eight tools'); `_fpen`: `actor_force_penalty=1.0`; `_ens`: an ensemble reward, the geometric "
              "mean of `runs/cls20`'s and `runs/cls20v2`'s task-class probability (`--classifier A B`); `_cls80`: the classifier of all 80 "
              "tasks (`runs/cls80`, shipped as `--classifier builtin`). Paper: the single-task experts of Table I. "
              "CPU hours: the processor time of the runs and their simulation workers, summed over seeds (†: some "
@@ -332,7 +332,10 @@ def limits_section(f: dict) -> list[str]:
 
 def depth_section(f: dict) -> list[str]:
     """depth_probe.json: the reward of each task's straight motion shifted along the camera's axis."""
-    rows = [(name, int(task), e) for name, tasks in f.items() for task, e in tasks.items()]
+    rows = [(name, int(task), e) for name, tasks in f.items() for task, e in tasks.items()
+            if not task.startswith("policy:")]
+    policies = [(name, key.split(":")[1], e) for name, tasks in f.items() for key, e in tasks.items()
+                if key.startswith("policy:")]
     commands = sorted({e["command"] for _, _, e in rows})
     offsets = list(next(iter(rows))[2]["offsets"])
     lines = ["#### Does the reward see motion along the camera's axis? (`benchmarks/results/depth_probe.json`)", "",
@@ -348,6 +351,23 @@ def depth_section(f: dict) -> list[str]:
     for name, task, e in sorted(rows, key=lambda r: (r[1], r[0] != "builtin", r[0])):
         cells = [f"{fmt(v['reward'], 3)} ({fmt(v['success'])}/{fmt(v['reference_success'])})" for v in e["offsets"].values()]
         lines.append(f"| {name} | {task} | " + " | ".join(cells) + f" | {e['bias_towards_camera']:+.3f} |")
+    if not policies:
+        return lines + [""]
+    xs = [k for k in policies[0][2]["rows"] if k != "own"]
+    lines += ["", "The same question for trained policies with forces (`--policy RUN`): the run's final actions as they are "
+              "(*own*, with the mean goal x the policy chose), then with only the goal's x replaced. *Limit*: `reward` "
+              "when the reward pays the policy's own action more than every replacement that meets our predicate on "
+              "at least 0.8 of the scenes (a better optimiser of this reward would not succeed), else `learner`. "
+              "Commands:", ""]
+    lines += [f"    {c}" for c in sorted({e["command"] for _, _, e in policies})] + [""]
+    lines += ["| classifier | run | goal x | own | " + " | ".join(f"x {k} m" for k in xs) + " | limit |",
+              "|---|---|---|---|" + "---|" * (len(xs) + 1)]
+    for name, run, e in sorted(policies, key=lambda r: (r[2]["task"], r[1], r[0] != "builtin")):
+        own, ok = e["rows"]["own"], e["best_meeting_predicate"]
+        limit = "reward" if ok is None or own["reward"] > e["rows"][ok]["reward"] else "learner"
+        cells = [f"{fmt(e['rows'][k]['reward'], 3)} ({fmt(e['rows'][k]['success'])})" for k in xs]
+        lines.append(f"| {name} | `{run}` | {e['goal'][0]:+.2f} | {fmt(own['reward'], 3)} ({fmt(own['success'])}) | "
+                     + " | ".join(cells) + f" | {limit} |")
     return lines + [""]
 
 

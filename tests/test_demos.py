@@ -131,3 +131,26 @@ def test_near_miss_clips_turn_the_task_motion_off_its_direction_and_fail_the_pre
     assert attempt_near_miss(86, index, 0)["success"] and NEAR_MISS_BASE + 86 == int(bg[0]["id"]) // ID_STRIDE
     with pytest.raises(ValueError, match="clip kind"):
         perform(86, 0, 0, render_every=0, kind="nearmiss")
+
+
+def test_near_miss_turn_range_is_honoured_and_one_data_set_keeps_one_range(tmp_path):
+    """``near_miss_turn`` sets how far near misses turn the motion; a data set records its range and
+    refuses near misses of another one (a resumed run must not mix two); a bad range is refused."""
+    from concept2robot.demos.generate import check_near_miss_turn, near_miss_motion
+    from concept2robot.tasks.spec import KeyPose
+
+    rng = np.random.default_rng(0)
+    pivot, start = np.array([0.5, 0.0, 0.1]), np.array([0.5, 0.0, 0.1])
+    keys = [KeyPose(0.6, pivot + [0.0, 0.17, 0.0], 0.0)]
+    for _ in range(20):
+        _, turned = near_miss_motion(keys, start, pivot, rng, (32.0, 36.0))
+        d = (np.asarray(turned[0].pos) - pivot)[:2]
+        angle = np.degrees(np.arccos(d @ [0.0, 1.0] / np.linalg.norm(d)))
+        assert 32.0 - 1e-6 <= angle <= 36.0 + 1e-6 and abs(np.linalg.norm(d) - 0.17) < 1e-9
+    check_near_miss_turn(tmp_path, DemoConfig(near_miss_per_task=2, near_miss_turn=(32.0, 60.0)))
+    assert json.loads((tmp_path / "near_miss.json").read_text())["turn_degrees"] == [32.0, 60.0]
+    check_near_miss_turn(tmp_path, DemoConfig(near_miss_per_task=4, near_miss_turn=(32.0, 60.0)))  # resuming: fine
+    with pytest.raises(ValueError, match="near-miss-turn"):
+        check_near_miss_turn(tmp_path, DemoConfig(near_miss_per_task=2))
+    with pytest.raises(ValueError, match="near_miss_turn"):
+        DemoConfig(near_miss_turn=(60.0, 30.0))

@@ -17,7 +17,9 @@ def register(sub) -> None:
                         "`c2r classifier train --background-weight`)")
     g.add_argument("--near-miss-per-task", type=int, default=0,
                    help="also this many unlabelled near misses per task (split 'background'): the task's own "
-                        "motion turned 40-80 degrees off its direction, kept when it fails the task's predicate")
+                        "motion turned off its direction (--near-miss-turn), kept when it fails the task's predicate")
+    g.add_argument("--near-miss-turn", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                   help="degrees a near miss turns the motion about the vertical, either way (default 40 80)")
     g.add_argument("--workers", type=int, default=2)
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--json", action="store_true", help="print the yield table as JSON")
@@ -35,7 +37,9 @@ def cmd_generate(args) -> int:
     t0 = time.perf_counter()
     stats = generate(args.out, tasks, DemoConfig(per_task=args.per_task, seed=args.seed, workers=args.workers,
                                                  background_per_task=args.background_per_task,
-                                                 near_miss_per_task=args.near_miss_per_task),
+                                                 near_miss_per_task=args.near_miss_per_task,
+                                                 **({"near_miss_turn": tuple(args.near_miss_turn)}
+                                                    if args.near_miss_turn else {})),
                      progress=not args.json)
     elapsed = time.perf_counter() - t0
     kept = sum(stats[str(t)]["kept"] for t in tasks if str(t) in stats)

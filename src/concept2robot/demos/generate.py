@@ -28,6 +28,9 @@ TABLE_COLOURS = [(0.62, 0.5, 0.38), (0.75, 0.7, 0.6), (0.45, 0.33, 0.25), (0.55,
                  (0.8, 0.78, 0.72), (0.35, 0.4, 0.35), (0.6, 0.45, 0.4)]
 
 
+NEAR_MISS_TURN = (40.0, 80.0)  # degrees: how far a near miss turns the task's motion about the vertical (default)
+
+
 @dataclass(frozen=True)
 class DemoConfig:
     per_task: int = 20
@@ -37,6 +40,13 @@ class DemoConfig:
     fps: float = 12.0
     background_per_task: int = 0  # unlabelled "nothing happens" clips per task scene (background_tasks)
     near_miss_per_task: int = 0  # unlabelled near misses per task: its motion turned off its direction
+    near_miss_turn: tuple[float, float] = NEAR_MISS_TURN  # degrees (low, high) a near miss turns the motion;
+    # a turn that still meets the predicate is not kept, so a low end inside the task's cone costs attempts only
+
+    def __post_init__(self) -> None:
+        lo, hi = self.near_miss_turn
+        if not 0.0 < lo <= hi <= 180.0:
+            raise ValueError(f"near_miss_turn must be degrees with 0 < low <= high <= 180, got {self.near_miss_turn}")
 
 
 MESH_PROBABILITY = 0.25  # a movable box becomes one of pybullet_data's random_urdfs meshes this often
@@ -167,7 +177,6 @@ def background_motion(keys, start: np.ndarray, rng: np.random.Generator):
 
 
 NEAR_MISS_BASE = 2000  # near-miss clip ids: (NEAR_MISS_BASE + task) * ID_STRIDE + attempt
-NEAR_MISS_TURN = (40.0, 80.0)  # degrees: how far a near miss turns the task's motion about the vertical
 NEAR_MISS_MOVED = 0.03  # m: some object must move at least this much in a near miss
 CLIP_STREAMS = {"demo": 31, "background": 37, "near_miss": 41}  # the clip kinds; each draws its own random stream
 
@@ -181,30 +190,32 @@ def clip_kind(key: int) -> tuple[str, int]:
     return "demo", key
 
 
-def near_miss_motion(keys, start: np.ndarray, pivot: np.ndarray, rng: np.random.Generator):
+def near_miss_motion(keys, start: np.ndarray, pivot: np.ndarray, rng: np.random.Generator,
+                     turn_range: tuple[float, float] = NEAR_MISS_TURN):
     """The hand's start and the task's key poses turned about the vertical through ``pivot`` (the
-    object the task starts at) by 40-80 degrees either way: the same motion, the same grasp and
+    object the task starts at) by ``turn_range`` degrees (default 40-80) either way: the same motion, the same grasp and
     release, in a direction the task does not allow. Returns (start, keys).
 
     Why: policies that learnt from the video reward carried and pulled objects diagonally, 40-50
     degrees off the line the label names (40, 86), and the classifier paid that as much as the
     demonstrations' own motion; it had never seen a motion in a wrong direction.
     """
-    angle = np.radians(rng.uniform(*NEAR_MISS_TURN)) * rng.choice([-1.0, 1.0])
+    angle = np.radians(rng.uniform(*turn_range)) * rng.choice([-1.0, 1.0])
     c, s = np.cos(angle), np.sin(angle)
     turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     pivot = np.asarray(pivot, float) * [1.0, 1.0, 0.0]
     return pivot + turn @ (start - pivot), [replace(k, pos=pivot + turn @ (np.asarray(k.pos, float) - pivot)) for k in keys]
 
 
-def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=None, kind: str = "demo"):
+def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=None, kind: str = "demo",
+            turn_range: tuple[float, float] = NEAR_MISS_TURN):
     """Perform one randomised attempt: (record, scene, randomised spec, placeholder words).
 
     ``render_every=0`` films only the first and last frame (yield measurements, diagnosis); the
     physics does not depend on it. ``base`` replaces the registered spec (to try a changed script).
     ``kind``: "demo" the task's motion script; "background" the hand holds nothing and moves beside
     the objects (:func:`background_motion`); "near_miss" the script turned off its direction
-    (:func:`near_miss_motion`).
+    (:func:`near_miss_motion`, by ``turn_range`` degrees).
     """
     if kind not in CLIP_STREAMS:
         raise ValueError(f"unknown clip kind {kind!r}; use one of {tuple(CLIP_STREAMS)}")
@@ -241,7 +252,7 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
             start, keys = background_motion(keys, start, rng)
             held = None
         elif kind == "near_miss":
-            start, keys = near_miss_motion(keys, start, scene.pos(spec.start.anchor), rng)
+            start, keys = near_miss_motion(keys, start, scene.pos(spec.start.anchor), rng, turn_range)
         hand.place(start, hold=held)
         hand.set_opening(spec.start.opening)
         path = script_path(keys, start, spec.start.opening, model.steps)
@@ -275,10 +286,10 @@ def attempt_background(task_id: int, index: int, seed: int) -> dict:
     return _result(task_id, index, (not record.failed) and still and untouched and hand_moved, record, [])
 
 
-def attempt_near_miss(task_id: int, index: int, seed: int) -> dict:
+def attempt_near_miss(task_id: int, index: int, seed: int, turn_range: tuple[float, float] = NEAR_MISS_TURN) -> dict:
     """One near-miss attempt (:func:`near_miss_motion`): kept when the turned motion moved some object
     but the task's success predicate fails, so the clip shows the task's motion done wrong."""
-    record, scene, spec, _ = perform(task_id, index, seed, kind="near_miss")
+    record, scene, spec, _ = perform(task_id, index, seed, kind="near_miss", turn_range=turn_range)
     moved = _largest_travel(record, spec.object_names) >= NEAR_MISS_MOVED
     ok = (not record.failed) and moved and not spec.success(record, scene)
     return _result(task_id, index, ok, record, [])
@@ -309,10 +320,27 @@ class AttemptJob:
     index: int
     seed: int
     kind: str = "demo"
+    turn_range: tuple[float, float] = NEAR_MISS_TURN  # near misses only
 
 
 def _attempt_job(job: AttemptJob) -> dict:
+    if job.kind == "near_miss":
+        return attempt_near_miss(job.task, job.index, job.seed, job.turn_range)
     return ATTEMPTS[job.kind](job.task, job.index, job.seed)
+
+
+def check_near_miss_turn(out: Path, config: DemoConfig) -> None:
+    """Record the near misses' turn range in ``out/near_miss.json``; refuse to add near misses of
+    another range to a data set (a resumed run must not mix two)."""
+    if not config.near_miss_per_task:
+        return
+    path, turn = out / "near_miss.json", [float(v) for v in config.near_miss_turn]
+    saved = json.loads(path.read_text())["turn_degrees"] if path.exists() else None
+    if saved is not None and saved != turn:
+        raise ValueError(f"{out} holds near misses turned {saved} degrees, not {turn}; use another --out "
+                         "or the same --near-miss-turn")
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"turn_degrees": turn}) + "\n")
 
 
 def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progress: bool = True) -> dict:
@@ -331,6 +359,7 @@ def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progr
     writer = SthSthWriter(out, fps=config.fps)
     yield_path = out / "yield.json"
     stats = json.loads(yield_path.read_text()) if yield_path.exists() else {}
+    check_near_miss_turn(out, config)
     bg_tasks = background_tasks(tasks) if config.background_per_task else []
     nm_tasks = list(tasks) if config.near_miss_per_task else []
     done: dict[int, list[int]] = {t: [] for t in tasks + [BACKGROUND_BASE + t for t in bg_tasks]
@@ -359,7 +388,7 @@ def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progr
             limit = want * config.max_attempts_factor
             while kept < want and next_index < limit:
                 wave = list(range(next_index, min(limit, next_index + max(2, 2 * config.workers))))
-                jobs = [AttemptJob(task_id, i, config.seed, kind) for i in wave]
+                jobs = [AttemptJob(task_id, i, config.seed, kind, tuple(config.near_miss_turn)) for i in wave]
                 results = pool.map(_attempt_job, jobs) if pool else [_attempt_job(j) for j in jobs]
                 for res in results:  # in attempt order: the kept set does not depend on workers
                     next_index = res["index"] + 1

@@ -36,9 +36,10 @@ POLICY_X = (-0.2, -0.1, 0.0, 0.1, 0.2)  # goal x (m) put in place of a policy's 
 
 def outcome(results, reward) -> dict:
     """Mean reward, both predicates and the mean displacement of the task's last object (the moved one)."""
+    from concept2robot.tasks.predicates import displacement
+
     r = reward.score([q.record for q in results])
-    moved = np.mean([q.record.positions(q.record.object_names[-1])[-1] - q.record.positions(q.record.object_names[-1])[0]
-                     for q in results], axis=0)
+    moved = np.mean([displacement(q.record, q.record.object_names[-1]) for q in results], axis=0)
     return {"reward": round(float(r.mean()), 4), "success": float(np.mean([q.success for q in results])),
             "reference_success": float(np.mean([bool(q.record.extras.get("reference_success")) for q in results])),
             "moved": [round(float(v), 3) for v in moved]}
@@ -69,11 +70,11 @@ def main() -> None:
     seeds = [EVAL_SEED_BASE + i for i in range(args.scenes)]
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() else {}
-    command = (f"python benchmarks/depth_probe.py --classifier {args.classifier} --tasks {' '.join(map(str, args.tasks))} "
-               f"--scenes {args.scenes}")
     if args.policy:
         probe_policy(args, name, reward, seeds, result, out)
         return
+    command = (f"python benchmarks/depth_probe.py --classifier {args.classifier} --tasks {' '.join(map(str, args.tasks))} "
+               f"--scenes {args.scenes}")
     bar = tqdm(total=len(args.tasks) * len(OFFSETS), unit="offset", desc=f"depth probe ({name})")
     with EpisodePool(workers=args.workers, render_every=3, robot_look="robot", goal_only=True) as pool:
         for task in args.tasks:

@@ -300,7 +300,7 @@ def _largest_travel(record, names) -> float:
     return max(float(np.linalg.norm(record.positions(n) - record.positions(n)[0], axis=1).max()) for n in names)
 
 
-ATTEMPTS = {"demo": attempt, "background": attempt_background, "near_miss": attempt_near_miss}  # per clip kind
+
 
 
 def background_tasks(tasks: list[int]) -> list[int]:
@@ -323,10 +323,15 @@ class AttemptJob:
     turn_range: tuple[float, float] = NEAR_MISS_TURN  # near misses only
 
 
+ATTEMPTS = {  # per clip kind: how one job is attempted
+    "demo": lambda job: attempt(job.task, job.index, job.seed),
+    "background": lambda job: attempt_background(job.task, job.index, job.seed),
+    "near_miss": lambda job: attempt_near_miss(job.task, job.index, job.seed, job.turn_range),
+}
+
+
 def _attempt_job(job: AttemptJob) -> dict:
-    if job.kind == "near_miss":
-        return attempt_near_miss(job.task, job.index, job.seed, job.turn_range)
-    return ATTEMPTS[job.kind](job.task, job.index, job.seed)
+    return ATTEMPTS[job.kind](job)
 
 
 def check_near_miss_turn(out: Path, config: DemoConfig) -> None:

@@ -129,48 +129,63 @@ def wall_mark(e: dict) -> str:
 
 
 HEADLINE_KINDS = ("video", "goal_only", "success")  # rows keyed by the kind alone: c2r train single's defaults
+EARLIER_DEFAULTS = "_acost0"  # suffix of the rows that ran the defaults before the action cost joined them
+
+
+def headline_entry(kinds: dict, kind: str) -> tuple[dict | None, str]:
+    """The row of ``kind`` under today's defaults, else under the earlier ones (marked ‡), else none."""
+    if kind in kinds:
+        return kinds[kind], ""
+    return kinds.get(kind + EARLIER_DEFAULTS), "‡"
 
 
 def headline_section(s: dict) -> list[str]:
     """The 8 Table I tasks under `c2r train single`'s defaults, one column per reward, against the paper."""
-    tasks = [t for t in PAPER_SINGLE_TASK if any(k in s.get(t, {}) for k in HEADLINE_KINDS)]
+    tasks = [t for t in PAPER_SINGLE_TASK if any(headline_entry(s.get(t, {}), k)[0] for k in HEADLINE_KINDS)]
     if not tasks:
         return []
     lines = ["What `c2r train single --task T [--goal-only | --reward success] --seed S` gives with its defaults "
              "(the shipped 80-task classifier `builtin` and the paper's robot look, 1000 episodes, 2 learner "
-             "updates per episode, gripper cost 0.1, CEM in training and test; `video` learns goal-only for the "
+             "updates per episode, action cost 0.2, gripper cost 0.1, CEM in training and test; `video` learns goal-only for the "
              "first 500 episodes, then goal and forces): final success on 20 held-out scenes by the task's own "
              "predicate, per seed, and in brackets the mean by the reference implementation's looser predicate. "
              "Rows `video`, `goal_only` and `success` of the table below; CPU hours per run in the last column "
              "(processor time of the run and its workers; †: some seeds' figure is their wall time x 2 cores, "
              "an upper bound kept before session 11). "
-             "Seeds run before these were the defaults used `runs/cls80/compact.pt`, the full-precision "
+             "The `video` seeds ran before the action cost was a default, as `--set action_cost=0.2 --tag acost` "
+             "(their commands below spell it out). ‡: no seed has run under today's defaults yet; the cell is "
+             "the row of the defaults before the action cost joined them (`*_acost0`: no action cost, the same "
+             "otherwise), and a mean marked ‡ includes such cells. "
+             "Some of those earlier seeds used `runs/cls80/compact.pt`, the full-precision "
              "original of `builtin` (rewards differ by < 1e-3; `classifier_per_seed` in the JSON), and their "
-             "commands below still spell the defaults out (`--set gripper_cost=0.1 --updates-per-episode 2.0 "
+             "commands below still spell those defaults out (`--set gripper_cost=0.1 --updates-per-episode 2.0 "
              "--tag cls80_grip_u2`, the rows' names then).", "",
              "| task | paper | video | goal_only | success | CPU hours per run (video / goal_only / success) |",
              "|---|---|---|---|---|---|"]
     means: dict[str, list[float]] = {k: [] for k in HEADLINE_KINDS}
     ref_means: dict[str, list[float]] = {k: [] for k in HEADLINE_KINDS}
+    earlier: set[str] = set()  # columns with a cell from the earlier defaults
     for t in tasks:
         cells, hours = [], []
         for k in HEADLINE_KINDS:
-            e = s[t].get(k)
+            e, mark = headline_entry(s[t], k)
+            if mark:
+                earlier.add(k)
             if e is None:
                 cells.append("")
                 hours.append("-")
                 continue
             seeds = ", ".join(fmt(v) for v in e["per_seed"].values())
             ref = f" [{fmt(e['reference_success'])}]" if e.get("reference_success") is not None else ""
-            cells.append(f"{fmt(e['success'])} ({seeds}){ref}")
+            cells.append(f"{fmt(e['success'])}{mark} ({seeds}){ref}")
             hours.append(f"{e['cpu_hours'] / max(1, len(e['per_seed'])):.2f}{wall_mark(e)}")
             means[k].append(e["success"])
             if e.get("reference_success") is not None:
                 ref_means[k].append(e["reference_success"])
         lines.append(f"| {t} | {fmt(PAPER_SINGLE_TASK[t])} | " + " | ".join(cells) + f" | {' / '.join(hours)} |")
-    mean_cells = [(f"{fmt(sum(v) / len(v))} over {len(v)}"
+    mean_cells = [(f"{fmt(sum(v) / len(v))}{'‡' if k in earlier else ''} over {len(v)}"
                    + (f" [{fmt(sum(r) / len(r))} over {len(r)}]" if r else "")) if v else ""
-                  for v, r in zip(means.values(), ref_means.values())]
+                  for k, v, r in zip(HEADLINE_KINDS, means.values(), ref_means.values())]
     lines.append(f"| mean | {fmt(sum(PAPER_SINGLE_TASK.values()) / len(PAPER_SINGLE_TASK), 3)} over 8 | "
                  + " | ".join(mean_cells) + " | |")
     return lines + [""]
@@ -192,7 +207,7 @@ def single_section(s: dict) -> list[str]:
              "the newest 150 episodes; own-episode AUC then uses the final refined classifier). A `_hand` suffix: "
              "the robot painted as the demonstrator in every frame (`--robot-look hand`); `_h5`: 5 critic heads, "
              "pessimism 2; `_no_cem`: CEM off (`--no-cem`); `_bg`: the classifier trained with outlier exposure on "
-             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_acost`: the defaults plus `action_cost=0.2` (`--set action_cost=0.2`: the reference's reward shaping, a price on the motion's size, with the gripper cost kept); `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`, now the default); `_3k`: 3000 episodes; `_motions`: `explore_motions=0.25` (a quarter of the forces stage's exploring episodes act a random key-pose motion); `_nogrip`: no gripper cost (`gripper_cost=0`); `_nm`: the classifier `runs/cls80nm` (the shipped one fine-tuned with near misses, see 'Eight tools'); `_nm32`: the classifier `runs/cls80nm32` (cls80nm fine-tuned again with near misses turned 32-60 degrees, classifier variants table); `_fpen`: `actor_force_penalty=1.0`; `_ens`: an ensemble reward, the geometric "
+             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_acost0`: the defaults before session 14, without the action cost (`--set action_cost=0`); `_acost`: `action_cost=0.2` on the defaults of then (moved to the plain `video` row when it became a default); `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`, now the default); `_3k`: 3000 episodes; `_motions`: `explore_motions=0.25` (a quarter of the forces stage's exploring episodes act a random key-pose motion); `_nogrip`: no gripper cost (`gripper_cost=0`); `_nm`: the classifier `runs/cls80nm` (the shipped one fine-tuned with near misses, see 'Eight tools'); `_nm32`: the classifier `runs/cls80nm32` (cls80nm fine-tuned again with near misses turned 32-60 degrees, classifier variants table); `_fpen`: `actor_force_penalty=1.0`; `_ens`: an ensemble reward, the geometric "
              "mean of `runs/cls20`'s and `runs/cls20v2`'s task-class probability (`--classifier A B`); `_cls80`: the classifier of all 80 "
              "tasks (`runs/cls80`, shipped as `--classifier builtin`). Paper: the single-task experts of Table I. "
              "CPU hours: the processor time of the runs and their simulation workers, summed over seeds (†: some "
@@ -397,8 +412,10 @@ def cem_section(f: dict) -> list[str]:
              "more / less of it than the actor's (by more than 0.01), and how much CEM raised the critic's "
              "estimate (Q: the heads' mean Q minus the action cost; objective, for probes run since it was recorded: "
              "what CEM climbs, mean - std of the heads minus the cost, `DDPGCEM.objective`). Runs are named by "
-             "their directories: `video_s1` is seed 1 of the stage-1 table's `video` row, and `*_cls80_grip_u2*` "
-             "are the runs of its `goal_only` / `video` rows from before those were the defaults. Commands:", ""]
+             "their directories: `video_s1` is seed 1 of the stage-1 table's `video_acost0` row (the plain `video` "
+             "row before the action cost joined the defaults; today's `video` seeds are the `video_acost_s*` "
+             "directories), and `*_cls80_grip_u2*` are the runs of its `goal_only_acost0` / `video_acost0` rows "
+             "from before those were the defaults. Commands:", ""]
     lines += [f"    {c}" for c in commands] + [""]
     lines += ["| task | run | actor: success (reward) | " + " | ".join(CEM_VARIANTS.get(v, v) for v in variants) + " |",
               "|---|---|---|" + "---|" * len(variants)]

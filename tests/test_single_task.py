@@ -5,7 +5,7 @@ import re
 import numpy as np
 
 from concept2robot.cli import main
-from concept2robot.learn.ddpg import STAGE1_GRIPPER_COST
+from concept2robot.learn.ddpg import STAGE1_ACTION_COST, STAGE1_GRIPPER_COST
 from concept2robot.envs.pool import EpisodePool
 from concept2robot.learn.single_task import (EVAL_SEED_BASE, InitialScenes, SingleTaskConfig, evaluate_policy,
                                              load_policy, stage1_ddpg_config)
@@ -109,6 +109,7 @@ def test_set_overrides_reach_the_learner_and_bad_ones_are_named(tmp_path, capsys
     assert learner.config.critic_heads == 3 and learner.config.force_knots == 0 and len(learner.critic.heads) == 3
     assert learner.config.gripper_cost == 0.0  # stage 1 prices the gripper by default; --set turns it off
     assert SingleTaskConfig().ddpg.gripper_cost == STAGE1_GRIPPER_COST > 0
+    assert SingleTaskConfig().ddpg.action_cost == STAGE1_ACTION_COST > 0  # and the motion's size
     old = SingleTaskConfig().to_dict()
     del old["ddpg"]["gripper_cost"]  # a config saved before the field existed ran without the price
     assert SingleTaskConfig.from_dict(old).ddpg.gripper_cost == 0.0

@@ -32,7 +32,7 @@ import numpy as np
 
 from ..provenance import code_version
 from ..rewards.robot_negatives import RefineConfig
-from .ddpg import STAGE1_GRIPPER_COST, DDPGCEM, DDPGConfig
+from .ddpg import STAGE1_ACTION_COST, STAGE1_GRIPPER_COST, DDPGCEM, DDPGConfig
 
 EVAL_SEED_BASE = 1_000_000  # test scenes never overlap training scenes (train seeds are below this)
 VALIDATION_SEED_BASE = 2_000_000  # validation scenes (checkpoint selection) overlap neither
@@ -43,12 +43,12 @@ STAGE1_EPISODES = 1000  # the budget of the measured stage-1 runs (benchmarks/re
 def stage1_ddpg_config(episodes: int = STAGE1_EPISODES, **fields) -> DDPGConfig:
     """The learner of stage 1's measured runs, for a run of ``episodes`` episodes.
 
-    150 random warm-up episodes, exploration noise decaying over the whole run, batch 32 and the
-    gripper cost; ``fields`` override any DDPGConfig field. `c2r train single`, the benchmark and the
+    150 random warm-up episodes, exploration noise decaying over the whole run, batch 32, the action
+    cost and the gripper cost; ``fields`` override any DDPGConfig field. `c2r train single`, the benchmark and the
     demo all start here, so the README's figures are what the command's defaults give.
     """
     base = {"warmup_episodes": 150, "noise_decay_episodes": episodes, "batch_size": 32,
-            "gripper_cost": STAGE1_GRIPPER_COST}
+            "action_cost": STAGE1_ACTION_COST, "gripper_cost": STAGE1_GRIPPER_COST}
     return DDPGConfig.from_dict({**base, **fields})
 
 

@@ -188,6 +188,11 @@ def headline_section(s: dict) -> list[str]:
                   for k, v, r in zip(HEADLINE_KINDS, means.values(), ref_means.values())]
     lines.append(f"| mean | {fmt(sum(PAPER_SINGLE_TASK.values()) / len(PAPER_SINGLE_TASK), 3)} over 8 | "
                  + " | ".join(mean_cells) + " | |")
+    if (RESULTS / "single_task_curves.png").exists():
+        lines += ["", "Learning curves of these rows (and `video_acost0`, the video reward without the action cost): "
+                      "success on the 20 held-out scenes at each evaluation, mean over seeds (bold) and per seed "
+                      "(faint); `python benchmarks/plot_learning_curves.py`.", "",
+                  "![Stage-1 learning curves](benchmarks/results/single_task_curves.png)"]
     return lines + [""]
 
 
@@ -328,8 +333,8 @@ def limits_section(f: dict) -> list[str]:
              "same held-out scenes; the classifier scores both. Reference `goal`: one constant goal-only action, set "
              "against a goal-only policy (its selected checkpoint). Reference `oracle`: the task's motion script, the "
              "one the demonstrations follow (for a put: carry, lower, let go, lift the hand away), fitted to goal + "
-             "forces, so an action of the full action space, set against a policy with forces (the `video` row's "
-             "final checkpoint). *Preferred*: the fraction of scenes where the reward pays the reference more than "
+             "forces, so an action of the full action space, set against a policy with forces (the final checkpoint "
+             "of seed 1 of the `video_acost0` row, the defaults before the action cost). *Preferred*: the fraction of scenes where the reward pays the reference more than "
              "the policy's action. Limit: `learner` when that is at least 2/3 (a better optimiser of this reward "
              "would find the success), `reward` when at most 1/3 (it would not), `none` when the policy already "
              "succeeds (>= 0.8). Look: how the videos were filmed (the policy always sees the look it was trained "
@@ -375,7 +380,8 @@ def depth_section(f: dict) -> list[str]:
               "(*own*, with the mean goal x the policy chose), then with only the goal's x replaced. *Limit*: `reward` "
               "when the reward pays the policy's own action more than every replacement that meets our predicate on "
               "at least 0.8 of the scenes (a better optimiser of this reward would not succeed), else `learner`. "
-              "Commands:", ""]
+              "Runs `*_video_s*` are seeds of the stage-1 table's `video_acost0` row (no action cost), "
+              "`*_video_acost_s*` of today's `video` row. Commands:", ""]
     lines += [f"    {c}" for c in sorted({e["command"] for _, _, e in policies})] + [""]
     lines += ["| classifier | run | goal x | own | " + " | ".join(f"x {k} m" for k in xs) + " | limit |",
               "|---|---|---|---|" + "---|" * (len(xs) + 1)]

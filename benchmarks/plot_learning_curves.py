@@ -46,7 +46,7 @@ def main() -> None:
     for ax, task in zip(axes.flat, PAPER_SINGLE_TASK):
         kinds = s.get(task, {})
         for row, label in ROWS.items():
-            e, mark = (kinds.get(row), "") if row.endswith(EARLIER_DEFAULTS) else headline_entry(kinds, row)
+            e, mark = headline_entry(kinds, row)
             if not e or not e.get("curves"):
                 continue
             for c in e["curves"].values():

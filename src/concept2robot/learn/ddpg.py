@@ -54,7 +54,8 @@ from concept2robot.trajectory import DOF, TrajectoryModel
 
 STAGE1_GRIPPER_COST = 0.1  # measured with the 80-task classifier, goal-only: see DDPGConfig.gripper_cost
 STAGE1_ACTION_COST = 0.2  # the reference's reward shaping; measured with forces, 3 seeds on the 8 Table I
-# tasks (README, "Stage 1: what the runs showed"): see DDPGConfig.action_cost
+# tasks (README, "Stage 1: what the runs showed"): see DDPGConfig.action_cost. It hurts the success-predicate
+# reward (42, 104, 105 at 0.00, seed 0), so it belongs to the classifier rewards only: not done yet
 
 MOTION_STEP = np.array([0.2, 0.2, 0.12])  # m per axis: the largest step between a random motion's via-points
 MOTION_START, MOTION_END, MOTION_GAP = 0.15, 0.9, 0.15  # when its via-points are reached (episode fractions)

@@ -143,7 +143,7 @@ def main() -> None:
                     episodes=args.episodes, seed=seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                     checkpoint_every=args.eval_every, goal_only=kind == "goal_only", use_cem=settings["use_cem"],
                     workers=args.workers, updates_per_episode=args.updates_per_episode, refine=refine, robot_look=args.robot_look,
-                    ddpg=stage1_ddpg_config(args.episodes, **{"warmup_episodes": args.warmup, "seed": seed, **ddpg_set}),
+                    ddpg=stage1_ddpg_config(args.episodes, reward, **{"warmup_episodes": args.warmup, "seed": seed, **ddpg_set}),
                 )
                 t0 = time.perf_counter()
                 started_code = code_version()  # before training: src/ may change while it runs

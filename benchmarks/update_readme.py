@@ -132,6 +132,11 @@ HEADLINE_KINDS = ("video", "goal_only", "success")  # rows keyed by the kind alo
 EARLIER_DEFAULTS = "_acost0"  # suffix of the rows that ran the defaults before the action cost joined them
 
 
+EARLIER_NOTE = ("‡: no seed has run under today's defaults yet; the cell is the row of the defaults before the "
+                "action cost joined them (`*_acost0`: no action cost, the same otherwise), and a mean marked ‡ "
+                "includes such cells. ")
+
+
 def headline_entry(kinds: dict, kind: str) -> tuple[dict | None, str]:
     """The row of ``kind`` under today's defaults, else under the earlier ones (marked ‡), else none."""
     if kind in kinds:
@@ -146,17 +151,15 @@ def headline_section(s: dict) -> list[str]:
         return []
     lines = ["What `c2r train single --task T [--goal-only | --reward success] --seed S` gives with its defaults "
              "(the shipped 80-task classifier `builtin` and the paper's robot look, 1000 episodes, 2 learner "
-             "updates per episode, action cost 0.2, gripper cost 0.1, CEM in training and test; `video` learns goal-only for the "
+             "updates per episode, gripper cost 0.1, action cost 0.2 with the classifier rewards (`video`, `goal_only`; none with `success`), CEM in training and test; `video` learns goal-only for the "
              "first 500 episodes, then goal and forces): final success on 20 held-out scenes by the task's own "
              "predicate, per seed, and in brackets the mean by the reference implementation's looser predicate. "
              "Rows `video`, `goal_only` and `success` of the table below; CPU hours per run in the last column "
              "(processor time of the run and its workers; †: some seeds' figure is their wall time x 2 cores, "
              "an upper bound kept before session 11). "
              "The `video` seeds ran before the action cost was a default, as `--set action_cost=0.2 --tag acost` "
-             "(their commands below spell it out). ‡: no seed has run under today's defaults yet; the cell is "
-             "the row of the defaults before the action cost joined them (`*_acost0`: no action cost, the same "
-             "otherwise), and a mean marked ‡ includes such cells. "
-             "Some of those earlier seeds used `runs/cls80/compact.pt`, the full-precision "
+             "(their commands below spell it out). {earlier_note}"
+             "Some earlier seeds used `runs/cls80/compact.pt`, the full-precision "
              "original of `builtin` (rewards differ by < 1e-3; `classifier_per_seed` in the JSON), and their "
              "commands below still spell those defaults out (`--set gripper_cost=0.1 --updates-per-episode 2.0 "
              "--tag cls80_grip_u2`, the rows' names then).", "",
@@ -183,6 +186,7 @@ def headline_section(s: dict) -> list[str]:
             if e.get("reference_success") is not None:
                 ref_means[k].append(e["reference_success"])
         lines.append(f"| {t} | {fmt(PAPER_SINGLE_TASK[t])} | " + " | ".join(cells) + f" | {' / '.join(hours)} |")
+    lines[0] = lines[0].replace("{earlier_note}", EARLIER_NOTE if earlier else "")
     mean_cells = [(f"{fmt(sum(v) / len(v))}{'‡' if k in earlier else ''} over {len(v)}"
                    + (f" [{fmt(sum(r) / len(r))} over {len(r)}]" if r else "")) if v else ""
                   for k, v, r in zip(HEADLINE_KINDS, means.values(), ref_means.values())]
@@ -212,7 +216,7 @@ def single_section(s: dict) -> list[str]:
              "the newest 150 episodes; own-episode AUC then uses the final refined classifier). A `_hand` suffix: "
              "the robot painted as the demonstrator in every frame (`--robot-look hand`); `_h5`: 5 critic heads, "
              "pessimism 2; `_no_cem`: CEM off (`--no-cem`); `_bg`: the classifier trained with outlier exposure on "
-             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_acost0`: the defaults before session 14, without the action cost (`--set action_cost=0`); `_acost`: `action_cost=0.2` on the defaults of then (moved to the plain `video` row when it became a default); `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`, now the default); `_3k`: 3000 episodes; `_motions`: `explore_motions=0.25` (a quarter of the forces stage's exploring episodes act a random key-pose motion); `_nogrip`: no gripper cost (`gripper_cost=0`); `_nm`: the classifier `runs/cls80nm` (the shipped one fine-tuned with near misses, see 'Eight tools'); `_nm32`: the classifier `runs/cls80nm32` (cls80nm fine-tuned again with near misses turned 32-60 degrees, classifier variants table); `_fpen`: `actor_force_penalty=1.0`; `_ens`: an ensemble reward, the geometric "
+             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_acost0`: the defaults before session 14, without the action cost (`--set action_cost=0`); `_acost`: `action_cost=0.2` on the defaults of then (`video`: moved to the plain row when it became a default; `success_acost`: the cost with the success reward, which it broke, so since session 15 the success reward runs without it); `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`, now the default); `_3k`: 3000 episodes; `_motions`: `explore_motions=0.25` (a quarter of the forces stage's exploring episodes act a random key-pose motion); `_nogrip`: no gripper cost (`gripper_cost=0`); `_nm`: the classifier `runs/cls80nm` (the shipped one fine-tuned with near misses, see 'Eight tools'); `_nm32`: the classifier `runs/cls80nm32` (cls80nm fine-tuned again with near misses turned 32-60 degrees, classifier variants table); `_fpen`: `actor_force_penalty=1.0`; `_ens`: an ensemble reward, the geometric "
              "mean of `runs/cls20`'s and `runs/cls20v2`'s task-class probability (`--classifier A B`); `_cls80`: the classifier of all 80 "
              "tasks (`runs/cls80`, shipped as `--classifier builtin`). Paper: the single-task experts of Table I. "
              "CPU hours: the processor time of the runs and their simulation workers, summed over seeds (†: some "

@@ -22,7 +22,7 @@ def test_train_resume_eval(tmp_path, capsys):
         assert (run / name).exists(), name
     saved = json.loads((run / "config.json").read_text())
     # c2r train single's defaults are stage 1's measured configuration, the noise decaying over the run
-    assert saved["ddpg"] == stage1_ddpg_config(16, warmup_episodes=8).to_dict()
+    assert saved["ddpg"] == stage1_ddpg_config(16, "success", warmup_episodes=8).to_dict()
     assert saved["updates_per_episode"] == SingleTaskConfig().updates_per_episode
     assert main(args + ["--episodes", "32"]) == 0  # resumes, does not restart
     assert json.loads((run / "config.json").read_text())["ddpg"]["noise_decay_episodes"] == 32
@@ -109,7 +109,9 @@ def test_set_overrides_reach_the_learner_and_bad_ones_are_named(tmp_path, capsys
     assert learner.config.critic_heads == 3 and learner.config.force_knots == 0 and len(learner.critic.heads) == 3
     assert learner.config.gripper_cost == 0.0  # stage 1 prices the gripper by default; --set turns it off
     assert SingleTaskConfig().ddpg.gripper_cost == STAGE1_GRIPPER_COST > 0
-    assert SingleTaskConfig().ddpg.action_cost == STAGE1_ACTION_COST > 0  # and the motion's size
+    assert SingleTaskConfig().ddpg.action_cost == STAGE1_ACTION_COST > 0  # and the motion's size, for a
+    assert SingleTaskConfig(reward="image").ddpg.action_cost == STAGE1_ACTION_COST  # classifier reward only:
+    assert learner.config.action_cost == 0.0  # a 0/1 success reward has no slope to set against it
     old = SingleTaskConfig().to_dict()
     del old["ddpg"]["gripper_cost"]  # a config saved before the field existed ran without the price
     assert SingleTaskConfig.from_dict(old).ddpg.gripper_cost == 0.0
@@ -130,6 +132,9 @@ def test_cli_defaults_are_the_configs():
 
     args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused"])
     assert single_config(args).to_dict() == SingleTaskConfig(task=93, classifier="builtin").to_dict()
+    args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused", "--reward", "success"])
+    assert single_config(args).to_dict() == SingleTaskConfig(task=93, reward="success").to_dict()
+    assert single_config(args).ddpg.action_cost == 0.0
     args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused", "--episodes", "400",
                                       "--eval-every", "100"])
     cfg = single_config(args)

@@ -114,7 +114,7 @@ def single_config(args) -> SingleTaskConfig:
         episodes=episodes, seed=args.seed, eval_every=eval_every, eval_episodes=eval_episodes,
         checkpoint_every=eval_every, workers=args.workers, use_cem=not args.no_cem, goal_only=args.goal_only,
         **({} if args.updates_per_episode is None else {"updates_per_episode": args.updates_per_episode}),
-        ddpg=stage1_ddpg_config(episodes, **{**schedule, "vision": args.vision, "seed": args.seed,
+        ddpg=stage1_ddpg_config(episodes, args.reward, **{**schedule, "vision": args.vision, "seed": args.seed,
                                              "device": args.device, **ddpg_set}),
     )
 

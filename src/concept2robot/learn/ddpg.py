@@ -54,8 +54,8 @@ from concept2robot.trajectory import DOF, TrajectoryModel
 
 STAGE1_GRIPPER_COST = 0.1  # measured with the 80-task classifier, goal-only: see DDPGConfig.gripper_cost
 STAGE1_ACTION_COST = 0.2  # the reference's reward shaping; measured with forces, 3 seeds on the 8 Table I
-# tasks (README, "Stage 1: what the runs showed"): see DDPGConfig.action_cost. It hurts the success-predicate
-# reward (42, 104, 105 at 0.00, seed 0), so it belongs to the classifier rewards only: not done yet
+# tasks (README, "Stage 1: what the runs showed"): see DDPGConfig.action_cost. A default of the classifier
+# rewards only (single_task.stage1_ddpg_config): it broke the success-predicate reward (42, 104, 105 at 0.00)
 
 MOTION_STEP = np.array([0.2, 0.2, 0.12])  # m per axis: the largest step between a random motion's via-points
 MOTION_START, MOTION_END, MOTION_GAP = 0.15, 0.9, 0.15  # when its via-points are reached (episode fractions)
@@ -87,7 +87,7 @@ class DDPGConfig:
     # applied exactly rather than learnt, so the critic still regresses the reward model's own score.
     # Why: the classifier extrapolates at the bounds, and a policy that drifts to the goal box's corners
     # (or opens the gripper for nothing) pays for it. 0 here (the plain learner, and what configs saved
-    # before it was a stage-1 default ran with); stage 1 uses STAGE1_ACTION_COST.
+    # before it was a stage-1 default ran with); stage 1 uses STAGE1_ACTION_COST with a classifier reward.
     gripper_cost: float = 0.0  # the actor and CEM also pay gripper_cost x |gripper change| (0 .. 1): the
     # demonstrator's fingers never visibly open, so the video reward cannot see a release, and without a
     # price the gripper of a held-object task drifts open and drops what it carries (40, 86). Unlike

@@ -25,7 +25,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -40,15 +40,22 @@ CHECKPOINTS = ("selected", "best", "last")
 STAGE1_EPISODES = 1000  # the budget of the measured stage-1 runs (benchmarks/results/single_task.json)
 
 
-def stage1_ddpg_config(episodes: int = STAGE1_EPISODES, **fields) -> DDPGConfig:
-    """The learner of stage 1's measured runs, for a run of ``episodes`` episodes.
+CLASSIFIER_REWARDS = ("video", "image")  # the rewards scored by a learnt classifier
 
-    150 random warm-up episodes, exploration noise decaying over the whole run, batch 32, the action
-    cost and the gripper cost; ``fields`` override any DDPGConfig field. `c2r train single`, the benchmark and the
-    demo all start here, so the README's figures are what the command's defaults give.
+
+def stage1_ddpg_config(episodes: int = STAGE1_EPISODES, reward: str = "video", **fields) -> DDPGConfig:
+    """The learner of stage 1's measured runs, for a run of ``episodes`` episodes on ``reward``.
+
+    150 random warm-up episodes, exploration noise decaying over the whole run, batch 32, the gripper
+    cost, and the action cost for the classifier rewards only: it keeps a classifier from paying for
+    motions pushed to the bounds, but a 0/1 success reward gives the critic no slope to set against it,
+    and the cost then shrinks the motion to nothing (42, 104, 105 fell to 0.00). ``fields`` override any
+    DDPGConfig field. `c2r train single`, the benchmark and the demo all start here, so the README's
+    figures are what the command's defaults give.
     """
     base = {"warmup_episodes": 150, "noise_decay_episodes": episodes, "batch_size": 32,
-            "action_cost": STAGE1_ACTION_COST, "gripper_cost": STAGE1_GRIPPER_COST}
+            "action_cost": STAGE1_ACTION_COST if reward in CLASSIFIER_REWARDS else 0.0,
+            "gripper_cost": STAGE1_GRIPPER_COST}
     return DDPGConfig.from_dict({**base, **fields})
 
 
@@ -80,13 +87,14 @@ class SingleTaskConfig:
     # two stages); the forces stage starts from the goal stage's networks. Ignored with goal_only.
     torch_threads: int = 1  # the simulation workers use the other cores
     replay_max_bytes: int = 2 * 1024**3
-    ddpg: DDPGConfig = field(default_factory=stage1_ddpg_config)  # for the default episodes; with
-    # another budget pass stage1_ddpg_config(episodes), so the noise decays over the whole run
+    ddpg: DDPGConfig | None = None  # None: stage1_ddpg_config(episodes, reward), the measured learner
     refine: RefineConfig | None = None  # robot-domain negatives for the video classifier (off: None)
     robot_look: str = "robot"  # "hand": every frame (policy image and reward video) shows the
     # demonstrator's hand in the robot's place (sim.world.SimConfig.robot_look)
 
     def __post_init__(self) -> None:
+        if self.ddpg is None:
+            self.ddpg = stage1_ddpg_config(self.episodes, self.reward)
         if self.reward_transform is None:  # resolved here, so the saved config says what was used
             self.reward_transform = "log" if self.refine is not None else "prob"
         if not (np.isfinite(self.updates_per_episode) and self.updates_per_episode > 0):

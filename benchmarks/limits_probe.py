@@ -60,6 +60,8 @@ def main() -> None:
                     help="goal: a constant goal-only action (goal-only policies); oracle: the task's scripted "
                          "motion as goal + forces (policies with forces)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--tag", default="", help="suffix of the result keys, so that a probe of other runs keeps "
+                                              "its own rows (e.g. _acost: runs with the action cost)")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "limits_probe.json"))
     args = ap.parse_args()
 
@@ -76,7 +78,8 @@ def main() -> None:
     command = (f"python benchmarks/limits_probe.py --runs {args.runs} --classifier {args.classifier} "
                f"--looks {' '.join(args.looks)} --scenes {args.scenes}"
                + ("" if args.reference == "goal" else f" --reference {args.reference}")
-               + ("" if args.checkpoint == "selected" else f" --checkpoint {args.checkpoint}"))
+               + ("" if args.checkpoint == "selected" else f" --checkpoint {args.checkpoint}")
+               + (f" --tag {args.tag}" if args.tag else ""))
     oracle = args.reference == "oracle"
     for task in args.tasks:
         run = args.runs.format(task=task)
@@ -115,7 +118,7 @@ def main() -> None:
             pref = row["reference_preferred"]
             row["limit"] = ("none" if row["policy_success"] >= 0.8 else
                             "learner" if pref >= 2 / 3 else "reward" if pref <= 1 / 3 else "unclear")
-            result.setdefault(str(task), {})[f"{look}_oracle" if oracle else look] = row
+            result.setdefault(str(task), {})[(f"{look}_oracle" if oracle else look) + args.tag] = row
             out.write_text(json.dumps(result, indent=1))
             print(f"task {task} ({look}): policy success {row['policy_success']:.2f} reward {row['policy_reward']:.3f}; "
                   f"{'oracle' if oracle else 'reference goal'} success {row['reference_goal_success']:.2f} reward {row['reference_goal_reward']:.3f} "

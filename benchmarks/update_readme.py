@@ -338,7 +338,8 @@ def limits_section(f: dict) -> list[str]:
              "against a goal-only policy (its selected checkpoint). Reference `oracle`: the task's motion script, the "
              "one the demonstrations follow (for a put: carry, lower, let go, lift the hand away), fitted to goal + "
              "forces, so an action of the full action space, set against a policy with forces (the final checkpoint "
-             "of seed 1 of the `video_acost0` row, the defaults before the action cost). *Preferred*: the fraction of scenes where the reward pays the reference more than "
+             "of seed 1 of the `video_acost0` row, the defaults before the action cost, or of seed 0 of today's `video` "
+             "row: the `*_video_acost_s0` runs). *Preferred*: the fraction of scenes where the reward pays the reference more than "
              "the policy's action. Limit: `learner` when that is at least 2/3 (a better optimiser of this reward "
              "would find the success), `reward` when at most 1/3 (it would not), `none` when the policy already "
              "succeeds (>= 0.8). Look: how the videos were filmed (the policy always sees the look it was trained "
@@ -347,7 +348,7 @@ def limits_section(f: dict) -> list[str]:
     lines += ["| task | reference | policy run | look | policy success | policy reward | reference success | "
               "reference reward | preferred | limit |",
               "|---|---|---|---|---|---|---|---|---|---|"]
-    for r in sorted(rows, key=lambda r: (r["task"], r.get("reference", "goal"), r["look"] != "robot")):
+    for r in sorted(rows, key=lambda r: (r["task"], r.get("reference", "goal"), r["look"] != "robot", r["run"])):
         run = r["run"].rsplit("/", 1)[-1]
         lines.append(f"| {r['task']} | {r.get('reference', 'goal')} | `{run}` | {r['look']} | "
                      f"{fmt(r['policy_success'])} | {fmt(r['policy_reward'], 3)} | "

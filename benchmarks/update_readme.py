@@ -149,6 +149,8 @@ def headline_section(s: dict) -> list[str]:
     tasks = [t for t in PAPER_SINGLE_TASK if any(headline_entry(s.get(t, {}), k)[0] for k in HEADLINE_KINDS)]
     if not tasks:
         return []
+    earlier = {k for t in tasks for k in HEADLINE_KINDS if headline_entry(s[t], k)[1]}  # columns with a cell
+    # from the earlier defaults
     lines = ["What `c2r train single --task T [--goal-only | --reward success] --seed S` gives with its defaults "
              "(the shipped 80-task classifier `builtin` and the paper's robot look, 1000 episodes, 2 learner "
              "updates per episode, gripper cost 0.1, action cost 0.2 with the classifier rewards (`video`, `goal_only`; none with `success`), CEM in training and test; `video` learns goal-only for the "
@@ -158,7 +160,7 @@ def headline_section(s: dict) -> list[str]:
              "(processor time of the run and its workers; †: some seeds' figure is their wall time x 2 cores, "
              "an upper bound kept before session 11). "
              "The `video` seeds ran before the action cost was a default, as `--set action_cost=0.2 --tag acost` "
-             "(their commands below spell it out). {earlier_note}"
+             "(their commands below spell it out). " + (EARLIER_NOTE if earlier else "") +
              "Some earlier seeds used `runs/cls80/compact.pt`, the full-precision "
              "original of `builtin` (rewards differ by < 1e-3; `classifier_per_seed` in the JSON), and their "
              "commands below still spell those defaults out (`--set gripper_cost=0.1 --updates-per-episode 2.0 "
@@ -167,13 +169,10 @@ def headline_section(s: dict) -> list[str]:
              "|---|---|---|---|---|---|"]
     means: dict[str, list[float]] = {k: [] for k in HEADLINE_KINDS}
     ref_means: dict[str, list[float]] = {k: [] for k in HEADLINE_KINDS}
-    earlier: set[str] = set()  # columns with a cell from the earlier defaults
     for t in tasks:
         cells, hours = [], []
         for k in HEADLINE_KINDS:
             e, mark = headline_entry(s[t], k)
-            if mark:
-                earlier.add(k)
             if e is None:
                 cells.append("")
                 hours.append("-")
@@ -186,7 +185,6 @@ def headline_section(s: dict) -> list[str]:
             if e.get("reference_success") is not None:
                 ref_means[k].append(e["reference_success"])
         lines.append(f"| {t} | {fmt(PAPER_SINGLE_TASK[t])} | " + " | ".join(cells) + f" | {' / '.join(hours)} |")
-    lines[0] = lines[0].replace("{earlier_note}", EARLIER_NOTE if earlier else "")
     mean_cells = [(f"{fmt(sum(v) / len(v))}{'‡' if k in earlier else ''} over {len(v)}"
                    + (f" [{fmt(sum(r) / len(r))} over {len(r)}]" if r else "")) if v else ""
                   for k, v, r in zip(HEADLINE_KINDS, means.values(), ref_means.values())]

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..provenance import code_version
+from ..rewards.reward import CLASSIFIER_REWARDS
 from ..rewards.robot_negatives import RefineConfig
 from .ddpg import STAGE1_ACTION_COST, STAGE1_GRIPPER_COST, DDPGCEM, DDPGConfig
 
@@ -38,9 +39,6 @@ EVAL_SEED_BASE = 1_000_000  # test scenes never overlap training scenes (train s
 VALIDATION_SEED_BASE = 2_000_000  # validation scenes (checkpoint selection) overlap neither
 CHECKPOINTS = ("selected", "best", "last")
 STAGE1_EPISODES = 1000  # the budget of the measured stage-1 runs (benchmarks/results/single_task.json)
-
-
-CLASSIFIER_REWARDS = ("video", "image")  # the rewards scored by a learnt classifier
 
 
 def stage1_ddpg_config(episodes: int = STAGE1_EPISODES, reward: str = "video", **fields) -> DDPGConfig:
@@ -127,7 +125,7 @@ def make_reward_model(cfg: SingleTaskConfig):
     """None means the success predicate (read from the record); else a RewardModel."""
     if cfg.reward == "success":
         return None
-    if cfg.reward in ("video", "image"):
+    if cfg.reward in CLASSIFIER_REWARDS:
         if not cfg.classifier:
             raise ValueError(f"--reward {cfg.reward} needs --classifier CKPT (train one with `c2r classifier train`, "
                              "or `--classifier builtin`: the shipped one, which knows all 80 tasks)")

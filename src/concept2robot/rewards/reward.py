@@ -257,7 +257,8 @@ class ClassifierEnsembleReward:
         return score_unless_failed(records, self.score_videos, self.failed_reward)
 
 
-REWARD_KINDS = ("video", "image", "success")
+CLASSIFIER_REWARDS = ("video", "image")  # the reward kinds scored by a learnt classifier
+REWARD_KINDS = CLASSIFIER_REWARDS + ("success",)
 
 
 def make_reward(
@@ -269,7 +270,7 @@ def make_reward(
 ) -> RewardModel:
     """Build a reward by kind: "video" / "image" need ``ckpt`` (a list of 2+ checkpoints: an
     ensemble, see :class:`ClassifierEnsembleReward`), "success" needs ``predicate``."""
-    if kind in ("video", "image"):
+    if kind in CLASSIFIER_REWARDS:
         if ckpt is None or (not isinstance(ckpt, (str, os.PathLike)) and len(ckpt) == 0):
             raise ValueError(f"a {kind} classifier reward needs a checkpoint (ckpt=...)")
         if not isinstance(ckpt, (str, os.PathLike)):

@@ -135,6 +135,8 @@ def main() -> None:
             selected = dict(prev.get("selected_per_seed", {}))
             code = dict(prev.get("code_per_seed", {}))
             classifiers = dict(prev.get("classifier_per_seed", {}))
+            # the command each seed ran (rows moved under a plain key ran theirs with other flags)
+            commands = {seed: prev["command"] for seed in finals} | dict(prev.get("command_per_seed", {}))
             # how each seed's CPU time was measured (run_cpu_seconds); seeds from before it was kept: wall x 2
             cpu_measure = {seed: "wall_x2" for seed in finals} | dict(prev.get("cpu_measure_per_seed", {}))
             for seed in args.seeds:
@@ -164,6 +166,7 @@ def main() -> None:
                 if summary.get("selected_success") is not None:  # the checkpoint the validation reward chose
                     selected[str(seed)] = summary["selected_success"]
                 bests[str(seed)] = summary["best_success"]
+                commands.setdefault(str(seed), command)
                 if summary["curve"] and summary["curve"][-1].get("reference_success_rate") is not None:
                     references[str(seed)] = summary["curve"][-1]["reference_success_rate"]
                 curves[str(seed)] = [(c["episode"], c["success_rate"], round(c["reward_mean"], 4)) for c in summary["curve"]]
@@ -175,7 +178,7 @@ def main() -> None:
                     # processor time of the runs, summed over seeds (run_cpu_seconds)
                     "cpu_hours": round(cpu_seconds / 3600, 3), "curves": curves, "own_episodes": fidelity,
                     "overrides": overrides, "settings": settings,
-                    "command": command,
+                    "command": command, "command_per_seed": commands,
                 }
                 entry["code_per_seed"] = code  # the commit each seed's run trained with (seeds run before
                 # this was recorded have none)

@@ -1,8 +1,12 @@
-"""Render benchmarks/results/*.json into the README's "Measured figures" section.
+"""Render benchmarks/results/*.json into the README's "Measured figures" and benchmarks/RESULTS.md.
 
     .venv/bin/python benchmarks/update_readme.py
 
-Replaces the text between <!-- figures --> and <!-- /figures --> in README.md.
+Replaces the text between <!-- figures --> and <!-- /figures --> in README.md with the headline
+figures (throughput, the task suite's summary, the classifier, the stage-1 headline table and its
+curves), and writes every other table (all stage-1 runs and their commands, the probes, the task
+suite per task) to benchmarks/RESULTS.md. Why two files: the README is a user's entry point, and
+the full record runs to several hundred lines.
 """
 from __future__ import annotations
 
@@ -62,15 +66,24 @@ def learner_speed_section(f: dict) -> list[str]:
     return lines + [""]
 
 
-def tasks_section(check: dict) -> list[str]:
+def tasks_summary(check: dict) -> list[str]:
+    """Header and one-line summary of the task suite's check (the README; the table is in RESULTS.md)."""
     rows = check["tasks"]
     ok = sum(r["oracle_success"] >= 0.9 for r in rows)
     rnd = sum(r["random_success"] <= 0.1 for r in rows)
     part = [r for r in rows if r["partner_success"] is not None]
-    lines = [f"### Task suite (`{check['command']}`, {check['seconds'] / 60:.0f} min with {check['workers']} workers)", "",
-             f"{len(rows)} tasks, {rows[0]['episodes']} resets each: oracle >= 90 % on {ok}, random <= 10 % on {rnd}, "
-             f"mirror partner <= 5 % on {sum(r['partner_success'] <= 0.05 for r in part)} of {len(part)}.", "",
-             "| id | template | oracle | random | partner |", "|---|---|---|---|---|"]
+    return [f"### Task suite (`{check['command']}`, {check['seconds'] / 60:.0f} min with {check['workers']} workers)", "",
+            f"{len(rows)} tasks, {rows[0]['episodes']} resets each: oracle >= 90 % on {ok}, random <= 10 % on {rnd}, "
+            f"mirror partner <= 5 % on {sum(r['partner_success'] <= 0.05 for r in part)} of {len(part)}."]
+
+
+def tasks_summary_section(check: dict) -> list[str]:
+    return tasks_summary(check) + ["Per task: [benchmarks/RESULTS.md](benchmarks/RESULTS.md#task-suite).", ""]
+
+
+def tasks_section(check: dict) -> list[str]:
+    rows = check["tasks"]
+    lines = tasks_summary(check) + ["", "| id | template | oracle | random | partner |", "|---|---|---|---|---|"]
     for r in rows:
         part_s = "-" if r["partner_success"] is None else f"{r['partner_success']:.2f} ({r['partner']})"
         note = " *" if r.get("random_note") else ""
@@ -156,14 +169,14 @@ def headline_section(s: dict) -> list[str]:
              "updates per episode, gripper cost 0.1, action cost 0.2 with the classifier rewards (`video`, `goal_only`; none with `success`), CEM in training and test; `video` learns goal-only for the "
              "first 500 episodes, then goal and forces): final success on 20 held-out scenes by the task's own "
              "predicate, per seed, and in brackets the mean by the reference implementation's looser predicate. "
-             "Rows `video`, `goal_only` and `success` of the table below; CPU hours per run in the last column "
+             "Rows `video`, `goal_only` and `success` of the all-runs table in `benchmarks/RESULTS.md`; CPU hours per run in the last column "
              "(processor time of the run and its workers; †: some seeds' figure is their wall time x 2 cores, "
              "an upper bound kept before session 11). "
-             "The `video` seeds ran before the action cost was a default, as `--set action_cost=0.2 --tag acost` "
-             "(their commands below spell it out). " + (EARLIER_NOTE if earlier else "") +
+             "Seeds 0-2 of `video` ran before the action cost was a default, as `--set action_cost=0.2 --tag acost` "
+             "(their commands in RESULTS.md spell it out), seed 3 with today's defaults. " + (EARLIER_NOTE if earlier else "") +
              "Some earlier seeds used `runs/cls80/compact.pt`, the full-precision "
              "original of `builtin` (rewards differ by < 1e-3; `classifier_per_seed` in the JSON), and their "
-             "commands below still spell those defaults out (`--set gripper_cost=0.1 --updates-per-episode 2.0 "
+             "commands in RESULTS.md still spell those defaults out (`--set gripper_cost=0.1 --updates-per-episode 2.0 "
              "--tag cls80_grip_u2`, the rows' names then).", "",
              "| task | paper | video | goal_only | success | CPU hours per run (video / goal_only / success) |",
              "|---|---|---|---|---|---|"]
@@ -198,10 +211,17 @@ def headline_section(s: dict) -> list[str]:
     return lines + [""]
 
 
+def single_headline_section(s: dict) -> list[str]:
+    return ["### Stage 1: single-task learning", ""] + headline_section(s) + [
+        "Every stage-1 run (the ablations and earlier settings too), with its command, and the probes of "
+        "what limits each task: [benchmarks/RESULTS.md](benchmarks/RESULTS.md#stage-1-every-run). What the "
+        "runs showed: [docs/stage1-findings.md](docs/stage1-findings.md).", ""]
+
+
 def single_section(s: dict) -> list[str]:
-    commands = sorted({e["command"] for kinds in s.values() for e in kinds.values()})
-    lines = ["### Stage 1: single-task learning", ""] + headline_section(s) + [
-             "All runs. Success rate of the deterministic policy (actor + CEM) on 20 held-out scenes at the end of training "
+    commands = sorted({c for kinds in s.values() for e in kinds.values()
+                       for c in (e["command"], *e.get("command_per_seed", {}).values())})
+    lines = ["All runs. Success rate of the deterministic policy (actor + CEM) on 20 held-out scenes at the end of training "
              "(mean over seeds; per seed in brackets), by the task's success predicate. `video` learns from the "
              "classifier's score only, `success` from the predicate (H3), `goal_only` is the video reward without "
              "forces (H1), `no_cem` the video reward with CEM off. A row named by its reward alone (`video`, "
@@ -456,30 +476,58 @@ def tuning_section(t: dict) -> list[str]:
     return lines + [""]
 
 
-def main() -> None:
-    parts = []
-    for name, fn in (("env.json", env_section), ("learner_speed.json", learner_speed_section),
-                     ("tasks_check.json", tasks_section),
-                     ("classifier.json", classifier_section), ("demo_yield.json", yield_section),
-                     ("fooling_probe.json", fooling_section), ("single_task.json", single_section),
-                     ("limits_probe.json", limits_section), ("depth_probe.json", depth_section),
-                     ("cem_probe.json", cem_section),
-                     ("single_task_tuning.json", tuning_section)):
+README_SECTIONS = (("env.json", env_section), ("learner_speed.json", learner_speed_section),
+                   ("tasks_check.json", tasks_summary_section), ("classifier.json", classifier_section),
+                   ("single_task.json", single_headline_section))
+DETAIL_SECTIONS = ("## Stage 1: every run", ("single_task.json", single_section),
+                   ("single_task_tuning.json", tuning_section),
+                   "## What limits stage 1: the probes", ("limits_probe.json", limits_section),
+                   ("depth_probe.json", depth_section), ("cem_probe.json", cem_section),
+                   ("fooling_probe.json", fooling_section),
+                   "## Classifier variants and demonstrations", ("classifier.json", None),
+                   ("demo_yield.json", yield_section),
+                   "## Task suite", ("tasks_check.json", tasks_section))
+DETAIL_HEAD = ["# concept2robot: every measured figure", "",
+               "Written by `python benchmarks/update_readme.py` from `benchmarks/results/*.json`; do not edit by "
+               "hand. The headline figures are in the [README](../README.md#measured-figures), what the stage-1 "
+               "runs showed in [docs/stage1-findings.md](../docs/stage1-findings.md). All on this project's "
+               "2-core CPU machine (no GPU), with the command that produced them.", ""]
+
+
+def render(sections) -> list[str]:
+    """The sections whose JSON exists, in order (``None``: the classifier variants of classifier_*.json)."""
+    parts: list[str] = []
+    for item in sections:
+        if isinstance(item, str):  # a heading of its own (RESULTS.md's groups, and their link anchors)
+            parts += [item, ""]
+            continue
+        name, fn = item
         data = load(name)
-        if data:
+        if not data:
+            continue
+        if fn is not None:
             parts += fn(data)
-        if name == "classifier.json":
-            variants = {f.name: json.loads(f.read_text()) for f in sorted(RESULTS.glob("classifier_*.json"))}
-            if variants:
-                variants = {"classifier.json": data, **variants}
-                parts += classifier_variants_section(variants)
+            continue
+        variants = {f.name: json.loads(f.read_text()) for f in sorted(RESULTS.glob("classifier_*.json"))}
+        if variants:
+            parts += classifier_variants_section({"classifier.json": data, **variants})
+    return parts
+
+
+def main() -> None:
+    parts = render(README_SECTIONS)
     readme = ROOT / "README.md"
     text = readme.read_text()
     start, end = "<!-- figures -->", "<!-- /figures -->"
     head, rest = text.split(start, 1)
     _, tail = rest.split(end, 1)
     readme.write_text(head + start + "\n" + "\n".join(parts) + "\n" + end + tail)
-    print(f"README updated with {len(parts)} lines of figures")
+    # one level of sub-heading under RESULTS.md's groups (the sections mix ### and ####)
+    detail = DETAIL_HEAD + ["### " + line[5:] if line.startswith("#### ") else line for line in render(DETAIL_SECTIONS)]
+    # the detail file sits one level down: its links to the results' images are relative to it
+    text = "\n".join(detail).replace("](benchmarks/results/", "](results/").replace("](benchmarks/RESULTS.md", "](RESULTS.md")
+    (ROOT / "benchmarks" / "RESULTS.md").write_text(text + "\n")
+    print(f"README updated with {len(parts)} lines of figures; benchmarks/RESULTS.md with {len(detail)}")
 
 
 if __name__ == "__main__":

@@ -154,3 +154,25 @@ def test_near_miss_turn_range_is_honoured_and_one_data_set_keeps_one_range(tmp_p
         check_near_miss_turn(tmp_path, DemoConfig(near_miss_per_task=2))
     with pytest.raises(ValueError, match="near_miss_turn"):
         DemoConfig(near_miss_turn=(60.0, 30.0))
+
+
+def test_raised_near_misses_do_the_put_in_the_air_and_a_data_set_keeps_one_kind(tmp_path):
+    """``near_miss_raise``: the task's motion lifted 12-30 cm with the gripper never opening, so a put
+    (104) ends with the block held high beside the box, failing the predicate; kept as a near miss.
+    A data set of turned near misses refuses raised ones."""
+    from concept2robot.demos.generate import attempt_near_miss, check_near_miss_turn
+
+    raise_range = (0.12, 0.3)
+    demo, scene, spec, _ = perform(104, 0, 0, render_every=0)
+    miss, miss_scene, _, _ = perform(104, 0, 0, render_every=0, kind="near_miss", raise_range=raise_range)
+    assert spec.success(demo, scene) and not spec.success(miss, miss_scene)
+    assert not demo.held[-1, spec.object_names.index("block")]  # the put lets go ...
+    assert miss.held[-1, spec.object_names.index("block")]  # ... the raised one never does
+    lift = miss.positions("block")[-1, 2] - demo.positions("block")[-1, 2]
+    assert 0.12 < lift < 0.3 + 0.08 + 0.01  # raised, plus the lift-away that no longer leaves the block behind
+    assert attempt_near_miss(104, 0, 0, raise_range=raise_range)["success"]
+    check_near_miss_turn(tmp_path, DemoConfig(near_miss_per_task=2))
+    with pytest.raises(ValueError, match="near-miss-raise"):
+        check_near_miss_turn(tmp_path, DemoConfig(near_miss_per_task=2, near_miss_raise=raise_range))
+    with pytest.raises(ValueError, match="near_miss_raise"):
+        DemoConfig(near_miss_raise=(0.3, 0.1))

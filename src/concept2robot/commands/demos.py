@@ -20,6 +20,9 @@ def register(sub) -> None:
                         "motion turned off its direction (--near-miss-turn), kept when it fails the task's predicate")
     g.add_argument("--near-miss-turn", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                    help="degrees a near miss turns the motion about the vertical, either way (default 40 80)")
+    g.add_argument("--near-miss-raise", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                   help="near misses are instead the motion raised LOW-HIGH m, the gripper never changing "
+                        "(done in the air, never let go; e.g. 0.12 0.3)")
     g.add_argument("--workers", type=int, default=2)
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--json", action="store_true", help="print the yield table as JSON")
@@ -39,7 +42,9 @@ def cmd_generate(args) -> int:
                                                  background_per_task=args.background_per_task,
                                                  near_miss_per_task=args.near_miss_per_task,
                                                  **({"near_miss_turn": tuple(args.near_miss_turn)}
-                                                    if args.near_miss_turn else {})),
+                                                    if args.near_miss_turn else {}),
+                                                 **({"near_miss_raise": tuple(args.near_miss_raise)}
+                                                    if args.near_miss_raise else {})),
                      progress=not args.json)
     elapsed = time.perf_counter() - t0
     kept = sum(stats[str(t)]["kept"] for t in tasks if str(t) in stats)

@@ -29,6 +29,7 @@ TABLE_COLOURS = [(0.62, 0.5, 0.38), (0.75, 0.7, 0.6), (0.45, 0.33, 0.25), (0.55,
 
 
 NEAR_MISS_TURN = (40.0, 80.0)  # degrees: how far a near miss turns the task's motion about the vertical (default)
+NEAR_MISS_RAISE = (0.12, 0.3)  # m: how far a raised near miss lifts the task's motion (``near_miss_raise``)
 
 
 @dataclass(frozen=True)
@@ -42,11 +43,22 @@ class DemoConfig:
     near_miss_per_task: int = 0  # unlabelled near misses per task: its motion turned off its direction
     near_miss_turn: tuple[float, float] = NEAR_MISS_TURN  # degrees (low, high) a near miss turns the motion;
     # a turn that still meets the predicate is not kept, so a low end inside the task's cone costs attempts only
+    near_miss_raise: tuple[float, float] | None = None  # m (low, high): near misses are instead the motion
+    # raised by this much with the gripper never changing (raised_motion); None: turned
 
     def __post_init__(self) -> None:
         lo, hi = self.near_miss_turn
         if not 0.0 < lo <= hi <= 180.0:
             raise ValueError(f"near_miss_turn must be degrees with 0 < low <= high <= 180, got {self.near_miss_turn}")
+        if self.near_miss_raise is not None and not 0.0 < self.near_miss_raise[0] <= self.near_miss_raise[1] <= 1.0:
+            raise ValueError(f"near_miss_raise must be metres with 0 < low <= high <= 1, got {self.near_miss_raise}")
+
+    @property
+    def near_miss_style(self) -> dict:
+        """How this data set's near misses spoil the motion (recorded in ``near_miss.json``)."""
+        if self.near_miss_raise is not None:
+            return {"raise_m": [float(v) for v in self.near_miss_raise]}
+        return {"turn_degrees": [float(v) for v in self.near_miss_turn]}
 
 
 MESH_PROBABILITY = 0.25  # a movable box becomes one of pybullet_data's random_urdfs meshes this often
@@ -207,15 +219,28 @@ def near_miss_motion(keys, start: np.ndarray, pivot: np.ndarray, rng: np.random.
     return pivot + turn @ (start - pivot), [replace(k, pos=pivot + turn @ (np.asarray(k.pos, float) - pivot)) for k in keys]
 
 
+def raised_motion(keys, rng: np.random.Generator, raise_range: tuple[float, float] = NEAR_MISS_RAISE):
+    """The task's key poses all lifted by one height drawn from ``raise_range`` (m), the gripper kept
+    at its first command throughout: the motion done in the air, never letting go. Returns keys.
+
+    Why: policies of the put tasks that learnt from the video reward carried the block up and held
+    it 10-40 cm above the table, and the classifier paid that more than the demonstrators' own
+    put (104: p 0.20-0.34 against 0.27; the successes the learner found, 0.08-0.11).
+    """
+    dz = float(rng.uniform(*raise_range))
+    return [replace(k, pos=np.asarray(k.pos, float) + [0.0, 0.0, dz], opening=keys[0].opening) for k in keys]
+
+
 def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=None, kind: str = "demo",
-            turn_range: tuple[float, float] = NEAR_MISS_TURN):
+            turn_range: tuple[float, float] = NEAR_MISS_TURN, raise_range: tuple[float, float] | None = None):
     """Perform one randomised attempt: (record, scene, randomised spec, placeholder words).
 
     ``render_every=0`` films only the first and last frame (yield measurements, diagnosis); the
     physics does not depend on it. ``base`` replaces the registered spec (to try a changed script).
     ``kind``: "demo" the task's motion script; "background" the hand holds nothing and moves beside
     the objects (:func:`background_motion`); "near_miss" the script turned off its direction
-    (:func:`near_miss_motion`, by ``turn_range`` degrees).
+    (:func:`near_miss_motion`, by ``turn_range`` degrees), or with ``raise_range`` lifted and never
+    letting go (:func:`raised_motion`).
     """
     if kind not in CLIP_STREAMS:
         raise ValueError(f"unknown clip kind {kind!r}; use one of {tuple(CLIP_STREAMS)}")
@@ -251,6 +276,8 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
         if kind == "background":
             start, keys = background_motion(keys, start, rng)
             held = None
+        elif kind == "near_miss" and raise_range is not None:
+            keys = raised_motion(keys, rng, raise_range)
         elif kind == "near_miss":
             start, keys = near_miss_motion(keys, start, scene.pos(spec.start.anchor), rng, turn_range)
         hand.place(start, hold=held)
@@ -286,10 +313,13 @@ def attempt_background(task_id: int, index: int, seed: int) -> dict:
     return _result(task_id, index, (not record.failed) and still and untouched and hand_moved, record, [])
 
 
-def attempt_near_miss(task_id: int, index: int, seed: int, turn_range: tuple[float, float] = NEAR_MISS_TURN) -> dict:
-    """One near-miss attempt (:func:`near_miss_motion`): kept when the turned motion moved some object
-    but the task's success predicate fails, so the clip shows the task's motion done wrong."""
-    record, scene, spec, _ = perform(task_id, index, seed, kind="near_miss", turn_range=turn_range)
+def attempt_near_miss(task_id: int, index: int, seed: int, turn_range: tuple[float, float] = NEAR_MISS_TURN,
+                      raise_range: tuple[float, float] | None = None) -> dict:
+    """One near-miss attempt (:func:`near_miss_motion`, or :func:`raised_motion` with ``raise_range``):
+    kept when the spoilt motion moved some object but the task's success predicate fails, so the
+    clip shows the task's motion done wrong."""
+    record, scene, spec, _ = perform(task_id, index, seed, kind="near_miss", turn_range=turn_range,
+                                     raise_range=raise_range)
     moved = _largest_travel(record, spec.object_names) >= NEAR_MISS_MOVED
     ok = (not record.failed) and moved and not spec.success(record, scene)
     return _result(task_id, index, ok, record, [])
@@ -321,12 +351,13 @@ class AttemptJob:
     seed: int
     kind: str = "demo"
     turn_range: tuple[float, float] = NEAR_MISS_TURN  # near misses only
+    raise_range: tuple[float, float] | None = None  # near misses only: raised instead of turned
 
 
 ATTEMPTS = {  # per clip kind: how one job is attempted
     "demo": lambda job: attempt(job.task, job.index, job.seed),
     "background": lambda job: attempt_background(job.task, job.index, job.seed),
-    "near_miss": lambda job: attempt_near_miss(job.task, job.index, job.seed, job.turn_range),
+    "near_miss": lambda job: attempt_near_miss(job.task, job.index, job.seed, job.turn_range, job.raise_range),
 }
 
 
@@ -335,17 +366,18 @@ def _attempt_job(job: AttemptJob) -> dict:
 
 
 def check_near_miss_turn(out: Path, config: DemoConfig) -> None:
-    """Record the near misses' turn range in ``out/near_miss.json``; refuse to add near misses of
-    another range to a data set (a resumed run must not mix two)."""
+    """Record how the near misses spoil the motion (turn range, or raise range) in
+    ``out/near_miss.json``; refuse to add near misses of another kind or range to a data set (a
+    resumed run must not mix two)."""
     if not config.near_miss_per_task:
         return
-    path, turn = out / "near_miss.json", [float(v) for v in config.near_miss_turn]
-    saved = json.loads(path.read_text())["turn_degrees"] if path.exists() else None
-    if saved is not None and saved != turn:
-        raise ValueError(f"{out} holds near misses turned {saved} degrees, not {turn}; use another --out "
-                         "or the same --near-miss-turn")
+    path, style = out / "near_miss.json", config.near_miss_style
+    saved = json.loads(path.read_text()) if path.exists() else None
+    if saved is not None and saved != style:
+        raise ValueError(f"{out} holds near misses made with {saved}, not {style}; use another --out "
+                         "or the same --near-miss-turn / --near-miss-raise")
     out.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"turn_degrees": turn}) + "\n")
+    path.write_text(json.dumps(style) + "\n")
 
 
 def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progress: bool = True) -> dict:
@@ -393,7 +425,8 @@ def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progr
             limit = want * config.max_attempts_factor
             while kept < want and next_index < limit:
                 wave = list(range(next_index, min(limit, next_index + max(2, 2 * config.workers))))
-                jobs = [AttemptJob(task_id, i, config.seed, kind, tuple(config.near_miss_turn)) for i in wave]
+                jobs = [AttemptJob(task_id, i, config.seed, kind, tuple(config.near_miss_turn),
+                                   tuple(config.near_miss_raise) if config.near_miss_raise else None) for i in wave]
                 results = pool.map(_attempt_job, jobs) if pool else [_attempt_job(j) for j in jobs]
                 for res in results:  # in attempt order: the kept set does not depend on workers
                     next_index = res["index"] + 1

@@ -375,6 +375,31 @@ def limits_section(f: dict) -> list[str]:
     return lines + [""]
 
 
+def replay_section(f: dict) -> list[str]:
+    """benchmarks/replay_probe.py: what each run's own training episodes were paid, per classifier."""
+    rows = [(t, key, r) for t, runs in sorted(f.items(), key=lambda kv: int(kv[0])) for key, r in sorted(runs.items())]
+    commands = sorted({r["command"] for _, _, r in rows})
+    lines = ["#### What did a run's reward pay for? Its training episodes rescored (`benchmarks/results/replay_probe.json`)", "",
+             "A stage-1 run's training episodes replayed from its replay buffer (a random sample, its best-paid by "
+             "its own reward, and all its successes; the same physics and filming as in training) and scored by "
+             "each classifier: the task's class probability p. *AUC*: how well p ranks the successes above the "
+             "failures (0.5: not at all). *Top 8*: of the 8 episodes that classifier pays most, how many succeed "
+             "and how many still hold the object at the end. *Class seen*: the classifier's top class on the "
+             "best-paid episode, and on the successes. A learner climbs towards what its own episodes were paid "
+             "most, so where the top 8 hold no success, a better optimiser of this reward would not succeed "
+             "either. Commands:", ""]
+    lines += [f"    {c}" for c in commands] + [""]
+    lines += ["| task | run | classifier | episodes (successes) | AUC | p successes | p failures | p max | top 8: successes / held | class seen: best-paid; successes |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for t, key, r in rows:
+        for ckpt, c in r["classifiers"].items():
+            seen = f"{c['best_paid_top_class']}; {', '.join(c['successes_top_class']) or '-'}"
+            lines.append(f"| {t} | `{key}` | `{ckpt}` | {r['episodes']} ({r['successes']}) | {fmt(c['auc'])} | "
+                         f"{fmt(c['p_success_mean'], 3)} | {fmt(c['p_failure_mean'], 3)} | {fmt(c['p_max'], 3)} | "
+                         f"{c['top8_successes']} / {c['top8_held_at_end']} | {seen} |")
+    return lines + [""]
+
+
 def depth_section(f: dict) -> list[str]:
     """depth_probe.json: the reward of each task's straight motion shifted along the camera's axis."""
     rows = [(name, int(task), e) for name, tasks in f.items() for task, e in tasks.items()
@@ -482,6 +507,7 @@ README_SECTIONS = (("env.json", env_section), ("learner_speed.json", learner_spe
 DETAIL_SECTIONS = ("## Stage 1: every run", ("single_task.json", single_section),
                    ("single_task_tuning.json", tuning_section),
                    "## What limits stage 1: the probes", ("limits_probe.json", limits_section),
+                   ("replay_probe.json", replay_section),
                    ("depth_probe.json", depth_section), ("cem_probe.json", cem_section),
                    ("fooling_probe.json", fooling_section),
                    "## Classifier variants and demonstrations", ("classifier.json", None),

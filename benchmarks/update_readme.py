@@ -172,8 +172,9 @@ def headline_section(s: dict) -> list[str]:
              "Rows `video`, `goal_only` and `success` of the all-runs table in `benchmarks/RESULTS.md`; CPU hours per run in the last column "
              "(processor time of the run and its workers; †: some seeds' figure is their wall time x 2 cores, "
              "an upper bound kept before session 11). "
-             "Seeds 0-2 of `video` ran before the action cost was a default, as `--set action_cost=0.2 --tag acost` "
-             "(their commands in RESULTS.md spell it out), seed 3 with today's defaults. " + (EARLIER_NOTE if earlier else "") +
+             "The `video` seeds ran as `--set action_cost=0.2 --tag acost`, which is the defaults (seeds 0-2 before the "
+             "cost became one; seed 3 so that its run directories are `{task}_video_acost_s3` like theirs, where "
+             "`{task}_video_s3` holds runs of the earlier defaults), and their rows were merged into `video`. " + (EARLIER_NOTE if earlier else "") +
              "Some earlier seeds used `runs/cls80/compact.pt`, the full-precision "
              "original of `builtin` (rewards differ by < 1e-3; `classifier_per_seed` in the JSON), and their "
              "commands in RESULTS.md still spell those defaults out (`--set gripper_cost=0.1 --updates-per-episode 2.0 "

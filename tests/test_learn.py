@@ -544,3 +544,59 @@ def test_gripper_cost_charges_only_the_gripper_and_cem_closes_it_where_q_is_flat
     best, obj = learner.cem(img, [I0, I1], start)
     assert np.all(best[:, grip] < 0.7)  # CEM closed the gripper from 0.8 ...
     assert np.all(obj == pytest.approx(-0.5 * np.abs(best[:, grip]), abs=1e-5))  # ... the objective is its price
+
+
+def test_goal_anchor_pulls_cem_and_the_actor_towards_the_goal_stages_goal_and_is_checkpointed(enc):
+    """With a flat critic the objective is the anchor's pull alone: CEM and actor steps move the goal
+    towards the anchor actor's goal for each scene; the anchor travels in the state dict; without an
+    anchor set (the goal stage) goal_anchor changes nothing."""
+    with pytest.raises(ValueError, match="goal_anchor"):
+        _config(goal_anchor=-1.0)
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 256, (2, 24, 32, 3), dtype=np.uint8)
+    ins = [I0, I1]
+    goal_stage = DDPGCEM(_config(goal_only=True, seed=3), enc)
+    with torch.no_grad():  # a goal stage whose goal sits well away from the zero start below
+        goal_stage.actor.goal_head[-1].bias.copy_(torch.full((DOF,), 1.5))
+    anchor_goal = goal_stage.act(img, ins, explore=False, use_cem=False)[:, :DOF]
+    assert np.all(np.abs(anchor_goal) > 0.3 * HIGH[:DOF])
+
+    learner = DDPGCEM(_config(warmup_episodes=0, goal_anchor=2.0, actor_preact_penalty=0.0, actor_imitation=0.0,
+                              actor_lr=1e-3, actor_update_every=1), enc)
+    for p in learner.critic.parameters():
+        p.data.zero_()
+    start = np.zeros((2, A))
+    assert learner.anchor_goals(torch.from_numpy(img), learner._tokens(ins)) is None
+    _, obj = learner.cem(img, ins, start)
+    assert obj == pytest.approx([0.0, 0.0], abs=1e-6)  # no anchor yet: a flat objective
+
+    learner.set_goal_anchor(goal_stage.actor.state_dict())
+    half = (HIGH[:DOF] - LOW[:DOF]) / 2
+    pen = learner.penalty(torch.zeros(2, A), torch.as_tensor(anchor_goal)).numpy()
+    assert pen == pytest.approx(2.0 * ((anchor_goal / half) ** 2).mean(1), rel=1e-5)
+    best, obj = learner.cem(img, ins, start)
+    assert np.all(obj > -pen + 1e-3)  # CEM walked towards the anchor: a strictly smaller pull
+    assert np.abs(best[:, :DOF] - anchor_goal).mean() < 0.95 * np.abs(anchor_goal).mean()
+
+    def gap() -> float:
+        return float(np.abs(learner.act(img, ins, explore=False, use_cem=False)[:, :DOF] - anchor_goal).mean())
+
+    before = gap()
+    batch = dict(images=img, instructions=ins, actions=np.zeros((2, A), np.float32), rewards=np.zeros(2, np.float32))
+    for _ in range(40):
+        for p in learner.critic.parameters():
+            p.data.zero_()  # keep Q flat: only the anchor drives the actor
+        learner.update(batch)
+    assert gap() < 0.7 * before
+
+    restored = DDPGCEM(_config(warmup_episodes=0, goal_anchor=2.0), enc)
+    restored.load_state_dict(torch.load(_saved(learner.state_dict()), weights_only=True))
+    np.testing.assert_allclose(restored.anchor_goals(torch.from_numpy(img), restored._tokens(ins)).numpy(),
+                               anchor_goal, atol=1e-6)
+
+
+def _saved(state) -> io.BytesIO:
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    buf.seek(0)
+    return buf

@@ -3,6 +3,7 @@ import json
 import re
 
 import numpy as np
+import torch
 
 from concept2robot.cli import main
 from concept2robot.learn.ddpg import STAGE1_ACTION_COST, STAGE1_GRIPPER_COST
@@ -139,3 +140,23 @@ def test_cli_defaults_are_the_configs():
                                       "--eval-every", "100"])
     cfg = single_config(args)
     assert (cfg.episodes, cfg.eval_every, cfg.checkpoint_every, cfg.ddpg.noise_decay_episodes) == (400, 100, 100, 400)
+
+
+def test_goal_anchor_is_the_goal_stages_actor_and_survives_resume(tmp_path, capsys):
+    """--set goal_anchor=W: at the switch (episode 8 of 16) the forces stage freezes the goal stage's
+    actor as its anchor; the checkpoint and a resumed run keep it, and a run without it has none."""
+    run = tmp_path / "run"
+    base = ["train", "single", "--task", "45", "--reward", "success", "--warmup", "4", "--eval-every", "8",
+            "--eval-episodes", "2", "--workers", "1", "--json", "--out", str(run), "--set", "goal_anchor=1"]
+    assert main(base + ["--episodes", "8"]) == 0
+    goal_stage, ckpt = load_policy(run, "last")
+    assert ckpt["state"]["stage"] == "goal" and goal_stage.goal_anchor_actor is None
+    assert main(base + ["--episodes", "16"]) == 0  # resumes into the forces stage
+    capsys.readouterr()
+    learner, ckpt = load_policy(run, "last")
+    assert ckpt["state"]["stage"] == "forces" and learner.config.goal_anchor == 1.0
+    assert learner.goal_anchor_actor is not None
+    anchor = learner.goal_anchor_actor.state_dict()
+    for key, value in goal_stage.actor.state_dict().items():
+        assert torch.equal(anchor[key], value), key
+    assert SingleTaskConfig().ddpg.goal_anchor == 0.0

@@ -94,6 +94,11 @@ class DDPGConfig:
     # action_cost it leaves the motion's length free. 0 here (the plain learner, and what configs saved
     # before the field existed ran with); stage 1 (SingleTaskConfig, `c2r train single`) uses
     # STAGE1_GRIPPER_COST. It costs the tasks that must let go (105: 0.40 -> 0.00 on seed 0).
+    goal_anchor: float = 0.0  # forces stage: the actor and CEM also pay goal_anchor x the mean squared
+    # distance (relative to the half range) of the goal from the goal stage's final actor's goal for the
+    # same scene (set_goal_anchor). The reference pulls the goal towards the stage-1 goal the same way
+    # (an MSE at 0.01 in its units). Why: the forces stage otherwise walks the goal away from a goal
+    # stage that already succeeds (94 seeds 2-3: 1.00 -> 0.10 and 0.05, the push run out to the bound).
     warmup_episodes: int = 1000
     warmup_sigma: float = 0.5
     noise_sigma_start: float = 0.5
@@ -133,7 +138,7 @@ class DDPGConfig:
             raise ValueError("need 0 <= noise_sigma_end <= noise_sigma_start")
         if self.cem_pick not in ("best", "mean"):
             raise ValueError(f"cem_pick must be 'best' or 'mean', got {self.cem_pick!r}")
-        for name in ("action_cost", "gripper_cost"):
+        for name in ("action_cost", "gripper_cost", "goal_anchor"):
             value = getattr(self, name)
             if not (value >= 0 and np.isfinite(value)):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value}")
@@ -226,6 +231,7 @@ class DDPGCEM:
             self.critic = Critic(self.trajectory, language, vision=cfg.vision, heads=cfg.critic_heads).to(self.device)
         self.actor_opt = _adam(self.actor, cfg.actor_lr, cfg.weight_decay)
         self.critic_opt = _adam(self.critic, cfg.critic_lr, cfg.weight_decay)
+        self.goal_anchor_actor: Actor | None = None  # the goal stage's final actor (set_goal_anchor)
         self.rng = np.random.default_rng(cfg.seed)
         self.episodes = 0  # exploring episodes acted so far (drives warm-up and noise)
         self.critic_steps = 0
@@ -252,6 +258,33 @@ class DDPGCEM:
         if isinstance(images, np.ndarray):
             images = torch.from_numpy(np.ascontiguousarray(images))
         return images.to(self.device)
+
+    def set_goal_anchor(self, actor_state: Mapping[str, Any]) -> None:
+        """Freeze a copy of an actor (its ``state_dict``: the goal stage's at the switch) whose goal
+        this learner's goals are pulled towards (``config.goal_anchor``); kept in checkpoints."""
+        anchor = Actor(self.trajectory, self.language, vision=self.config.vision).to(self.device)
+        anchor.load_state_dict(actor_state)
+        anchor.eval()
+        for p in anchor.parameters():
+            p.requires_grad_(False)
+        self.goal_anchor_actor = anchor
+
+    def anchor_goals(self, images: torch.Tensor, tokens: TokenFeatures) -> torch.Tensor | None:
+        """The anchor actor's goals (B, 7) for these contexts, or None when there is no anchor."""
+        if self.goal_anchor_actor is None or not self.config.goal_anchor:
+            return None
+        with torch.no_grad():
+            return self.goal_anchor_actor(images, tokens)[:, :DOF].float()
+
+    def penalty(self, actions: torch.Tensor, anchor: torch.Tensor | None = None) -> torch.Tensor | float:
+        """What the actor and CEM subtract from Q: the action cost, plus ``goal_anchor`` x the mean
+        squared relative distance of the goal from ``anchor`` (B, 7). Actions (B, A) or (B, M, A)."""
+        out: torch.Tensor | float = self.action_cost(actions) if self.config.has_action_cost else 0.0
+        if anchor is not None:
+            target = anchor if actions.dim() == 2 else anchor[:, None, :]
+            rel = (actions[..., :DOF] - target) / self._half_range_t[:DOF]
+            out = out + self.config.goal_anchor * rel.pow(2).mean(-1)
+        return out
 
     def action_cost(self, actions: torch.Tensor) -> torch.Tensor:
         """``config.action_cost`` x mean |a| relative to the half range, per action: goal dims, and
@@ -350,22 +383,26 @@ class DDPGCEM:
         action cost) per context."""
         c = self.config
         with _frozen(self.critic):
-            emb = self.critic.embed(self._images(images), self._tokens(instructions))
+            img, tf = self._images(images), self._tokens(instructions)
+            emb = self.critic.embed(img, tf)
+            anchor = self.anchor_goals(img, tf)
 
             def score(cands: np.ndarray) -> np.ndarray:
-                return self.objective(emb, torch.from_numpy(cands.astype(np.float32)).to(self.device)).float().cpu().numpy()
+                a = torch.from_numpy(cands.astype(np.float32)).to(self.device)
+                return self.objective(emb, a, anchor=anchor).float().cpu().numpy()
 
             return cem_search(score, init_actions, self.low, self.high, samples=c.cem_samples, elites=c.cem_elites,
                               iterations=c.cem_iterations, init_sigma=c.cem_init_sigma, rng=self.rng,
                               basis=self.basis, pick=c.cem_pick)
 
-    def objective(self, embedding: torch.Tensor, actions: torch.Tensor, pessimism: float | None = None) -> torch.Tensor:
+    def objective(self, embedding: torch.Tensor, actions: torch.Tensor, pessimism: float | None = None,
+                  anchor: torch.Tensor | None = None) -> torch.Tensor:
         """What the actor and CEM maximise: the critic heads' mean - ``pessimism`` (default
-        ``critic_pessimism``) x their std, minus the action cost. ``embedding`` (B, 384) from
-        ``critic.embed``; actions (B, A) -> (B,) or candidates (B, M, A) -> (B, M)."""
+        ``critic_pessimism``) x their std, minus :meth:`penalty` (the action cost, and the goal anchor's
+        pull when ``anchor`` goals are given). ``embedding`` (B, 384) from ``critic.embed``; actions
+        (B, A) -> (B,) or candidates (B, M, A) -> (B, M)."""
         k = self.config.critic_pessimism if pessimism is None else pessimism
-        q = self.critic.q_from_embedding(embedding, actions, k)
-        return q - self.action_cost(actions) if self.config.has_action_cost else q
+        return self.critic.q_from_embedding(embedding, actions, k) - self.penalty(actions, anchor)
 
     @torch.no_grad()
     def objective_values(self, images: ImagesLike, instructions: Instructions, actions: np.ndarray,
@@ -373,8 +410,9 @@ class DDPGCEM:
         """:meth:`objective` (B,) of given actions in their contexts (for probes and evaluation)."""
         with _frozen(self.critic):
             a = torch.as_tensor(np.asarray(actions, np.float32), device=self.device)
-            emb = self.critic.embed(self._images(images), self._tokens(instructions))
-            return self.objective(emb, a, pessimism).float().cpu().numpy()
+            img, tf = self._images(images), self._tokens(instructions)
+            emb = self.critic.embed(img, tf)
+            return self.objective(emb, a, pessimism, anchor=self.anchor_goals(img, tf)).float().cpu().numpy()
 
     @torch.no_grad()
     def q_values(self, images: ImagesLike, instructions: Instructions, actions: np.ndarray) -> np.ndarray:
@@ -415,11 +453,12 @@ class DDPGCEM:
             self.actor.train()
             with _frozen(self.critic):
                 a_pi, pre = self.actor.from_embedding(self.actor.encoder(img, tf), return_preact=True)
-                objective = self.objective(emb.detach(), a_pi)
+                anchor = self.anchor_goals(img, tf)
+                objective = self.objective(emb.detach(), a_pi, anchor=anchor)
                 actor_loss = -objective.mean()
                 if c.actor_imitation:
                     # how much better the replayed action did, by the same objective
-                    replayed = r - self.action_cost(a) if c.has_action_cost else r
+                    replayed = r - self.penalty(a, anchor)
                     weight = torch.relu(replayed - objective.detach())
                     rel = ((a_pi - a) / self._half_range_t).pow(2)
                     dist = rel[:, :DOF].mean(1) + (rel[:, DOF:].mean(1) if not c.goal_only else 0.0)
@@ -461,6 +500,7 @@ class DDPGCEM:
             "counters": {"episodes": self.episodes, "critic_steps": self.critic_steps, "actor_steps": self.actor_steps},
             "numpy_rng": self.rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
+            **({"goal_anchor_actor": self.goal_anchor_actor.state_dict()} if self.goal_anchor_actor is not None else {}),
         }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
@@ -476,6 +516,8 @@ class DDPGCEM:
         self.episodes, self.critic_steps, self.actor_steps = int(cnt["episodes"]), int(cnt["critic_steps"]), int(cnt["actor_steps"])
         self.rng.bit_generator.state = state["numpy_rng"]
         torch.set_rng_state(state["torch_rng"])
+        if "goal_anchor_actor" in state:
+            self.set_goal_anchor(state["goal_anchor_actor"])
 
     def load_networks(self, state: Mapping[str, Any]) -> None:
         """Load only actor and critic weights (fresh optimisers, counters, RNG): for a stage switch.

@@ -314,6 +314,8 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
             if state["stage"] == "goal" and state["episode"] >= switch_at:
                 forces = build_learner(cfg, "forces", language=learner.language)
                 forces.load_networks(learner.state_dict())
+                if cfg.ddpg.goal_anchor:
+                    forces.set_goal_anchor(learner.actor.state_dict())
                 forces.episodes, forces.critic_steps = learner.episodes, learner.critic_steps
                 learner, state["stage"] = forces, "forces"
             n = min(cfg.rollout_batch, cfg.episodes - state["episode"])

@@ -152,9 +152,9 @@ def main() -> None:
                 run_dir = Path(args.runs) / f"{task}_{kind}{suffix}_s{seed}"
                 finished = (run_dir / "summary.json").exists() and str(seed) in finals
                 summary = train_single(cfg, run_dir, progress=True)
+                seconds = 0.0
                 if not finished:  # re-running a finished seed only refreshes its figures
                     seconds, cpu_measure[str(seed)] = run_cpu_seconds(summary, time.perf_counter() - t0)
-                    cpu_seconds += seconds
                 fidelity[str(seed)] = own_episode_fidelity(run_dir)
                 finals[str(seed)] = summary["final_success"]
                 if settings["classifier"]:
@@ -171,6 +171,19 @@ def main() -> None:
                     references[str(seed)] = summary["curve"][-1]["reference_success_rate"]
                 curves[str(seed)] = [(c["episode"], c["success_rate"], round(c["reward_mean"], 4)) for c in summary["curve"]]
                 print(f"task {task} {key} seed {seed}: final {finals[str(seed)]} (best {bests[str(seed)]})", flush=True)
+                # Another command may have written other seeds of this row since this one started (two
+                # benches on one task at once): keep theirs, and add this seed's processor time to theirs.
+                result = json.loads(out.read_text()) if out.exists() else {}
+                fresh = result.get(str(task), {}).get(key, {})
+                if fresh.get("settings") == settings:
+                    cpu_seconds = fresh.get("cpu_hours", 0.0) * 3600
+                    for mine, name in ((finals, "per_seed"), (bests, "best_per_seed"), (curves, "curves"),
+                                       (fidelity, "own_episodes"), (references, "reference_per_seed"),
+                                       (selected, "selected_per_seed"), (code, "code_per_seed"),
+                                       (classifiers, "classifier_per_seed"), (commands, "command_per_seed"),
+                                       (cpu_measure, "cpu_measure_per_seed")):
+                        mine.update({s: v for s, v in fresh.get(name, {}).items() if s != str(seed)})
+                cpu_seconds += seconds
                 # written after every seed: a command killed part-way keeps the seeds it finished
                 entry = {
                     "success": float(np.mean(list(finals.values()))), "best_success": float(np.mean(list(bests.values()))),
@@ -191,7 +204,6 @@ def main() -> None:
                 if references:  # the reference implementation's looser predicate on the same final evaluation
                     entry["reference_per_seed"] = references
                     entry["reference_success"] = float(np.mean(list(references.values())))
-                result = json.loads(out.read_text()) if out.exists() else {}  # another command may have written since
                 result.setdefault(str(task), {})[key] = entry
                 out.write_text(json.dumps(result, indent=1))
             print(f"task {task} {key}: success {entry['success']:.2f} over seeds {sorted(finals)}", flush=True)

@@ -515,11 +515,7 @@ def test_action_cost_pulls_cem_and_the_actor_towards_small_actions_where_q_is_fl
         return float(np.abs(learner.act(img, ins, explore=False, use_cem=False) / np.maximum(HIGH, 1e-6)).mean())
 
     before = mean_abs()
-    batch = dict(images=img, instructions=ins, actions=np.zeros((2, A), np.float32), rewards=np.zeros(2, np.float32))
-    for _ in range(30):
-        for p in learner.critic.parameters():
-            p.data.zero_()  # keep Q flat: only the cost drives the actor
-        learner.update(batch)
+    _update_on_a_flat_critic(learner, img, ins, 30)  # only the cost drives the actor
     assert mean_abs() < 0.8 * before
 
 
@@ -582,11 +578,7 @@ def test_goal_anchor_pulls_cem_and_the_actor_towards_the_goal_stages_goal_and_is
         return float(np.abs(learner.act(img, ins, explore=False, use_cem=False)[:, :DOF] - anchor_goal).mean())
 
     before = gap()
-    batch = dict(images=img, instructions=ins, actions=np.zeros((2, A), np.float32), rewards=np.zeros(2, np.float32))
-    for _ in range(40):
-        for p in learner.critic.parameters():
-            p.data.zero_()  # keep Q flat: only the anchor drives the actor
-        learner.update(batch)
+    _update_on_a_flat_critic(learner, img, ins, 40)  # only the anchor drives the actor
     assert gap() < 0.7 * before
 
     restored = DDPGCEM(_config(warmup_episodes=0, goal_anchor=2.0), enc)
@@ -600,3 +592,13 @@ def _saved(state) -> io.BytesIO:
     torch.save(state, buf)
     buf.seek(0)
     return buf
+
+
+def _update_on_a_flat_critic(learner: DDPGCEM, img: np.ndarray, ins: list[str], steps: int) -> None:
+    """``steps`` learner updates with the critic's weights zeroed before each: Q stays flat, so only
+    the actor's other terms (costs, anchor) move it."""
+    batch = dict(images=img, instructions=ins, actions=np.zeros((2, A), np.float32), rewards=np.zeros(2, np.float32))
+    for _ in range(steps):
+        for p in learner.critic.parameters():
+            p.data.zero_()
+        learner.update(batch)

@@ -97,8 +97,9 @@ class DDPGConfig:
     goal_anchor: float = 0.0  # forces stage: the actor and CEM also pay goal_anchor x the mean squared
     # distance (relative to the half range) of the goal from the goal stage's final actor's goal for the
     # same scene (set_goal_anchor). The reference pulls the goal towards the stage-1 goal the same way
-    # (an MSE at 0.01 in its units). Why: the forces stage otherwise walks the goal away from a goal
-    # stage that already succeeds (94 seeds 2-3: 1.00 -> 0.10 and 0.05, the push run out to the bound).
+    # (an MSE at 0.01 in its units). Off by default: at 5 it keeps a goal stage that already succeeds
+    # (94 seed 2: 0.10 -> 0.95) but also holds one that has not yet (40 seed 1: 0.85 -> 0.00); over 16
+    # seed pairs picked without looking at the outcome it is behind, 0.68 against 0.77 (docs/stage1-findings.md).
     warmup_episodes: int = 1000
     warmup_sigma: float = 0.5
     noise_sigma_start: float = 0.5

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from compare_rows import paired_comparison, summary_text
+
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
 
@@ -212,8 +214,26 @@ def headline_section(s: dict) -> list[str]:
     return lines + [""]
 
 
+# The settings set against the `video` row seed by seed (benchmarks/compare_rows.py): the hypotheses and
+# the ablations a reader asks about first. Rows with fewer common seeds are left to the script.
+PAIRED_AGAINST_VIDEO = ("no_cem", "goal_only", "video_anchor5", "video_anchor1")
+
+
+def paired_lines(s: dict, metrics: tuple[str, ...] = ("success",)) -> list[str]:
+    lines = []
+    for other in PAIRED_AGAINST_VIDEO:
+        for metric in metrics:
+            c = paired_comparison(s, "video", other, metric)
+            if c["summary"]["pairs"]:
+                lines.append("- " + summary_text(c) + ".")
+    return lines
+
+
 def single_headline_section(s: dict) -> list[str]:
-    return ["### Stage 1: single-task learning", ""] + headline_section(s) + [
+    paired = paired_lines(s)
+    paired_text = (["Seed by seed against `video` (the same task and seed under both settings; "
+                    "`python benchmarks/compare_rows.py video ROW`):", ""] + paired + [""]) if paired else []
+    return ["### Stage 1: single-task learning", ""] + headline_section(s) + paired_text + [
         "Every stage-1 run (the ablations and earlier settings too), with its command, and the probes of "
         "what limits each task: [benchmarks/RESULTS.md](benchmarks/RESULTS.md#stage-1-every-run). What the "
         "runs showed: [docs/stage1-findings.md](docs/stage1-findings.md).", ""]
@@ -290,6 +310,11 @@ def single_section(s: dict) -> list[str]:
             sel_text = (f"; the checkpoint selected by the validation reward: {fmt(sum(sel) / len(sel))}"
                         if all(v is not None for v in sel) else "")
             lines.append(f"- `{k}`: {fmt(sum(own) / len(own))} / {ref_text}{sel_text}")
+    paired = paired_lines(s, ("success", "reference", "selected"))
+    if paired:
+        lines += ["", "Paired with `video` seed by seed (`python benchmarks/compare_rows.py video ROW [--metric "
+                      "success|reference|selected]`; success: our predicate, reference: the reference "
+                      "implementation's, selected: the checkpoint the validation reward chose):", ""] + paired
     if video:
         lines += ["", f"Video reward, mean final success over the {len(video)} Table I tasks measured: "
                       f"{fmt(sum(video) / len(video))} (paper's experts on all 8: 0.745)"

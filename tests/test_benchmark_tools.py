@@ -1,0 +1,38 @@
+"""The benchmark scripts' own logic: the paired comparison the README's stage-1 claims rest on."""
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+from compare_rows import paired_comparison, sign_test_p  # noqa: E402
+
+
+def test_sign_test_matches_the_binomial():
+    assert sign_test_p(3, 3) == 1.0
+    assert sign_test_p(0, 0) == 1.0
+    assert sign_test_p(10, 0) == pytest.approx(2 / 1024)
+    assert sign_test_p(1, 3) == pytest.approx(2 * 5 / 16)
+
+
+def test_paired_comparison_uses_only_common_seeds():
+    results = {
+        "40": {"video": {"per_seed": {"0": 1.0, "1": 0.5, "2": 0.0}, "reference_per_seed": {"0": 1.0}},
+               "no_cem": {"per_seed": {"0": 1.0, "1": 0.0, "3": 1.0}, "reference_per_seed": {"0": 0.5}}},
+        "42": {"video": {"per_seed": {"0": 0.0}}, "no_cem": {"per_seed": {"0": 0.6}}},
+        "86": {"video": {"per_seed": {"0": 1.0}}},  # no partner row: no pair
+    }
+    c = paired_comparison(results, "video", "no_cem")
+    s = c["summary"]
+    assert [(p["task"], p["seed"]) for p in c["pairs"]] == [("40", 0), ("40", 1), ("42", 0)]
+    assert (s["other_ahead"], s["other_behind"], s["level"]) == (1, 1, 1)
+    assert s["mean_video"] == pytest.approx(0.5) and s["mean_no_cem"] == pytest.approx(1.6 / 3, abs=1e-4)
+    lo, hi = s["mean_diff_95ci"]
+    assert lo <= s["mean_diff"] <= hi
+    ref = paired_comparison(results, "video", "no_cem", metric="reference")["summary"]
+    assert ref["pairs"] == 1 and ref["mean_diff"] == pytest.approx(-0.5)
+    assert paired_comparison(results, "video", "no_cem", tasks=["42"])["summary"]["pairs"] == 1
+    with pytest.raises(ValueError, match="unknown metric"):
+        paired_comparison(results, "video", "no_cem", metric="bogus")
+    with pytest.raises(ValueError, match="task 93"):
+        paired_comparison(results, "video", "no_cem", tasks=["93"])

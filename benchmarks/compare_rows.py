@@ -8,7 +8,8 @@ sensitivity, and the spread between seeds (0.00 to 1.00 on one task) cancels. On
 rows hold the seed are compared. It reports how many pairs each row is ahead in, the mean of each
 over those pairs, a two-sided sign test on the pairs that differ, and a bootstrap interval of the
 mean difference (resampling pairs, seeded), so a claim like "CEM on beats CEM off" can be checked
-against the number of pairs behind it.
+against the number of pairs behind it. With only a few pairs that differ the percentile interval is
+too narrow (it cannot resample differences it never saw): read it beside the sign test and the counts.
 """
 from __future__ import annotations
 

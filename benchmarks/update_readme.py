@@ -216,7 +216,7 @@ def headline_section(s: dict) -> list[str]:
 
 # The settings set against the `video` row seed by seed (benchmarks/compare_rows.py): the hypotheses and
 # the ablations a reader asks about first. Rows with fewer common seeds are left to the script.
-PAIRED_AGAINST_VIDEO = ("no_cem", "goal_only", "video_anchor5", "video_anchor1", "video_handlook")
+PAIRED_AGAINST_VIDEO = ("no_cem", "goal_only", "video_anchor5", "video_anchor1", "video_handlook", "video_fingers")
 
 
 def paired_lines(s: dict, metrics: tuple[str, ...] = ("success",)) -> list[str]:
@@ -255,7 +255,7 @@ def single_section(s: dict) -> list[str]:
              "the newest 150 episodes; own-episode AUC then uses the final refined classifier). A `_hand` suffix: "
              "the robot painted as the demonstrator in every frame (`--robot-look hand`); `_h5`: 5 critic heads, "
              "pessimism 2; `_no_cem`: CEM off (`--no-cem`); `_bg`: the classifier trained with outlier exposure on "
-             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_acost0`: the defaults before session 14, without the action cost (`--set action_cost=0`); `_acost`: `action_cost=0.2` on the defaults of then (`video`: moved to the plain row when it became a default; `success_acost`: the cost with the success reward, which it broke, so since session 15 the success reward runs without it); `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`, now the default); `_3k`: 3000 episodes; `_motions`: `explore_motions=0.25` (a quarter of the forces stage's exploring episodes act a random key-pose motion); `_nogrip`: no gripper cost (`gripper_cost=0`); `_nm`: the classifier `runs/cls80nm` (the shipped one fine-tuned with near misses, see 'Eight tools'); `_nm32`: the classifier `runs/cls80nm32` (cls80nm fine-tuned again with near misses turned 32-60 degrees, classifier variants table); `_fpen`: `actor_force_penalty=1.0`; `_handlook`: the robot painted as the demonstrator (`--robot-look hand`) on today's defaults (the older `_hand` rows ran the settings of their time); `_handlook_motions`: the same with `explore_motions=0.25`; `_anchor5`, `_anchor1`: `goal_anchor=5`, `=1` (the forces stage's actor and CEM pay 5 (1) x the mean squared distance of the goal, relative to its half range, from the goal stage's final actor's goal: the reference's pull of the goal towards the stage-1 goal); `_ens`: an ensemble reward, the geometric "
+             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_acost0`: the defaults before session 14, without the action cost (`--set action_cost=0`); `_acost`: `action_cost=0.2` on the defaults of then (`video`: moved to the plain row when it became a default; `success_acost`: the cost with the success reward, which it broke, so since session 15 the success reward runs without it); `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`, now the default); `_3k`: 3000 episodes; `_motions`: `explore_motions=0.25` (a quarter of the forces stage's exploring episodes act a random key-pose motion); `_nogrip`: no gripper cost (`gripper_cost=0`); `_nm`: the classifier `runs/cls80nm` (the shipped one fine-tuned with near misses, see 'Eight tools'); `_nm32`: the classifier `runs/cls80nm32` (cls80nm fine-tuned again with near misses turned 32-60 degrees, classifier variants table); `_fpen`: `actor_force_penalty=1.0`; `_handlook`: the robot painted as the demonstrator (`--robot-look hand`) on today's defaults (the older `_hand` rows ran the settings of their time); `_handlook_motions`: the same with `explore_motions=0.25`; `_fingers`: the classifier `runs/cls80fingers`, the shipped one fine-tuned for 8 epochs on `data/fingers` (12 new demonstrations per task in which the hand fans its fingers out as it opens; that hand is on the git branch `fingers`, not merged: it changed nothing measured, docs/stage1-findings.md); `_anchor5`, `_anchor1`: `goal_anchor=5`, `=1` (the forces stage's actor and CEM pay 5 (1) x the mean squared distance of the goal, relative to its half range, from the goal stage's final actor's goal: the reference's pull of the goal towards the stage-1 goal); `_ens`: an ensemble reward, the geometric "
              "mean of `runs/cls20`'s and `runs/cls20v2`'s task-class probability (`--classifier A B`); `_cls80`: the classifier of all 80 "
              "tasks (`runs/cls80`, shipped as `--classifier builtin`). Paper: the single-task experts of Table I. "
              "CPU hours: the processor time of the runs and their simulation workers, summed over seeds (†: some "
@@ -389,12 +389,14 @@ def limits_section(f: dict) -> list[str]:
              "succeeds (>= 0.8). Look: how the videos were filmed (the policy always sees the look it was trained "
              "with). Commands:", ""]
     lines += [f"    {c}" for c in commands] + [""]
-    lines += ["| task | reference | policy run | look | policy success | policy reward | reference success | "
+    lines += ["| task | reference | policy run | classifier | look | policy success | policy reward | reference success | "
               "reference reward | preferred | limit |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
-    for r in sorted(rows, key=lambda r: (r["task"], r.get("reference", "goal"), r["look"] != "robot", r["run"])):
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r["task"], r.get("reference", "goal"), r["look"] != "robot", r["run"], r["command"])):
         run = r["run"].rsplit("/", 1)[-1]
-        lines.append(f"| {r['task']} | {r.get('reference', 'goal')} | `{run}` | {r['look']} | "
+        words = r["command"].split()
+        classifier = words[words.index("--classifier") + 1] if "--classifier" in words else "?"
+        lines.append(f"| {r['task']} | {r.get('reference', 'goal')} | `{run}` | `{classifier}` | {r['look']} | "
                      f"{fmt(r['policy_success'])} | {fmt(r['policy_reward'], 3)} | "
                      f"{fmt(r['reference_goal_success'])} | {fmt(r['reference_goal_reward'], 3)} | "
                      f"{fmt(r['reference_preferred'])} | {r['limit']} |")

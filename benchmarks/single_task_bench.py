@@ -93,6 +93,8 @@ def main() -> None:
     ap.add_argument("--updates-per-episode", type=float, default=DEFAULTS.updates_per_episode,
                     help="learner updates (critic steps) per training episode; 0.5 in the rows without _u2 "
                          "from before session 10")
+    ap.add_argument("--goal-stage", type=float, default=None,
+                    help="fraction of the episodes acting goal-only before the forces join (default: SingleTaskConfig's)")
     ap.add_argument("--no-cem", action="store_true", help="CEM off for every kind of this command (use with --tag)")
     ap.add_argument("--cache", default="data/cache78", help="decoded-frame cache of the demos (refined runs)")
     ap.add_argument("--tag", default="", help="suffix of the run directories and result keys")
@@ -122,6 +124,8 @@ def main() -> None:
                         "eval_every": args.eval_every, "eval_episodes": args.eval_episodes,
                         "robot_look": args.robot_look, "use_cem": kind != "no_cem" and not args.no_cem,
                         "classifier": None if reward == "success" else args.classifier, "set": overrides}
+            if args.goal_stage is not None:  # only when given, so that the rows from before it keep their settings
+                settings["goal_stage"] = args.goal_stage
             if not args.tag and settings != default_settings(kind):
                 raise SystemExit(f"{kind}: settings other than c2r train single's defaults need a --tag, so "
                                  f"that the row {kind!r} keeps meaning the defaults")
@@ -144,6 +148,7 @@ def main() -> None:
                     task=task, reward=reward, classifier=classifier_arg(settings["classifier"]),
                     episodes=args.episodes, seed=seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                     checkpoint_every=args.eval_every, goal_only=kind == "goal_only", use_cem=settings["use_cem"],
+                    goal_stage=settings.get("goal_stage", DEFAULTS.goal_stage),
                     workers=args.workers, updates_per_episode=args.updates_per_episode, refine=refine, robot_look=args.robot_look,
                     ddpg=stage1_ddpg_config(args.episodes, reward, **{"warmup_episodes": args.warmup, "seed": seed, **ddpg_set}),
                 )

@@ -3,6 +3,7 @@ import json
 import re
 
 import numpy as np
+import pytest
 import torch
 
 from concept2robot.cli import main
@@ -140,6 +141,12 @@ def test_cli_defaults_are_the_configs():
                                       "--eval-every", "100"])
     cfg = single_config(args)
     assert (cfg.episodes, cfg.eval_every, cfg.checkpoint_every, cfg.ddpg.noise_decay_episodes) == (400, 100, 100, 400)
+    assert cfg.goal_stage == SingleTaskConfig().goal_stage == 0.5
+    args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused", "--goal-stage", "0"])
+    assert single_config(args).goal_stage == 0.0
+    args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused", "--goal-stage", "1.5"])
+    with pytest.raises(ValueError, match="goal-stage"):
+        single_config(args)
 
 
 def test_goal_anchor_is_the_goal_stages_actor_and_survives_resume(tmp_path, capsys):

@@ -28,6 +28,9 @@ def register(sub) -> None:
                    help="hand: every frame shows the demonstrator's hand in the robot's place (cross-painting), "
                         "so the classifier scores videos like the ones it learnt from")
     s.add_argument("--goal-only", action="store_true", help="H1 ablation: goal only, no forces")
+    s.add_argument("--goal-stage", type=float, default=None,
+                   help="fraction of the episodes acting goal-only before the forces join (default 0.5, the "
+                        "reference's two stages; 0: forces from the first episode)")
     s.add_argument("--no-cem", action="store_true", help="act with the actor alone (ablation)")
     s.add_argument("--episodes", type=int, default=None,
                    help="training episodes (default: 1000, the budget of the README's stage-1 figures)")
@@ -107,12 +110,16 @@ def single_config(args) -> SingleTaskConfig:
     defaults = SingleTaskConfig()
     eval_every = defaults.eval_every if args.eval_every is None else args.eval_every
     eval_episodes = defaults.eval_episodes if args.eval_episodes is None else args.eval_episodes
+    goal_stage = defaults.goal_stage if args.goal_stage is None else args.goal_stage
+    if not 0.0 <= goal_stage <= 1.0:
+        raise ValueError(f"--goal-stage is a fraction of the episodes in [0, 1], got {goal_stage}")
     return SingleTaskConfig(
         task=task, reward=args.reward, classifier=classifier_arg(classifier), ensemble_combine=args.ensemble,
         reward_transform=args.reward_transform,
         refine=RefineConfig(**refine_set) if args.refine else None, robot_look=args.robot_look,
         episodes=episodes, seed=args.seed, eval_every=eval_every, eval_episodes=eval_episodes,
         checkpoint_every=eval_every, workers=args.workers, use_cem=not args.no_cem, goal_only=args.goal_only,
+        goal_stage=goal_stage,
         **({} if args.updates_per_episode is None else {"updates_per_episode": args.updates_per_episode}),
         ddpg=stage1_ddpg_config(episodes, args.reward, **{**schedule, "vision": args.vision, "seed": args.seed,
                                              "device": args.device, **ddpg_set}),

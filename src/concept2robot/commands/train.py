@@ -111,8 +111,6 @@ def single_config(args) -> SingleTaskConfig:
     eval_every = defaults.eval_every if args.eval_every is None else args.eval_every
     eval_episodes = defaults.eval_episodes if args.eval_episodes is None else args.eval_episodes
     goal_stage = defaults.goal_stage if args.goal_stage is None else args.goal_stage
-    if not 0.0 <= goal_stage <= 1.0:
-        raise ValueError(f"--goal-stage is a fraction of the episodes in [0, 1], got {goal_stage}")
     return SingleTaskConfig(
         task=task, reward=args.reward, classifier=classifier_arg(classifier), ensemble_combine=args.ensemble,
         reward_transform=args.reward_transform,

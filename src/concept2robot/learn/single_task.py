@@ -97,6 +97,8 @@ class SingleTaskConfig:
             self.reward_transform = "log" if self.refine is not None else "prob"
         if not (np.isfinite(self.updates_per_episode) and self.updates_per_episode > 0):
             raise ValueError(f"updates_per_episode must be a finite number > 0, got {self.updates_per_episode}")
+        if not 0.0 <= self.goal_stage <= 1.0:  # also rejects NaN
+            raise ValueError(f"goal_stage (--goal-stage) is a fraction of the episodes in [0, 1], got {self.goal_stage}")
 
     def to_dict(self) -> dict:
         d = asdict(self)

@@ -95,6 +95,8 @@ def main() -> None:
                          "from before session 10")
     ap.add_argument("--goal-stage", type=float, default=None,
                     help="fraction of the episodes acting goal-only before the forces join (default: SingleTaskConfig's)")
+    ap.add_argument("--oracle-explore", type=float, default=None,
+                    help="fraction of exploring episodes acting the task's oracle, goal perturbed (ablation; use with --tag)")
     ap.add_argument("--no-cem", action="store_true", help="CEM off for every kind of this command (use with --tag)")
     ap.add_argument("--cache", default="data/cache78", help="decoded-frame cache of the demos (refined runs)")
     ap.add_argument("--tag", default="", help="suffix of the run directories and result keys")
@@ -126,6 +128,8 @@ def main() -> None:
                         "classifier": None if reward == "success" else args.classifier, "set": overrides}
             if args.goal_stage is not None:  # only when given, so that the rows from before it keep their settings
                 settings["goal_stage"] = args.goal_stage
+            if args.oracle_explore is not None:
+                settings["oracle_explore"] = args.oracle_explore
             if not args.tag and settings != default_settings(kind):
                 raise SystemExit(f"{kind}: settings other than c2r train single's defaults need a --tag, so "
                                  f"that the row {kind!r} keeps meaning the defaults")
@@ -149,6 +153,7 @@ def main() -> None:
                     episodes=args.episodes, seed=seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                     checkpoint_every=args.eval_every, goal_only=kind == "goal_only", use_cem=settings["use_cem"],
                     goal_stage=settings.get("goal_stage", DEFAULTS.goal_stage),
+                    oracle_explore=settings.get("oracle_explore", DEFAULTS.oracle_explore),
                     workers=args.workers, updates_per_episode=args.updates_per_episode, refine=refine, robot_look=args.robot_look,
                     ddpg=stage1_ddpg_config(args.episodes, reward, **{"warmup_episodes": args.warmup, "seed": seed, **ddpg_set}),
                 )

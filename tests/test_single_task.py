@@ -167,3 +167,50 @@ def test_goal_anchor_is_the_goal_stages_actor_and_survives_resume(tmp_path, caps
     for key, value in goal_stage.actor.state_dict().items():
         assert torch.equal(anchor[key], value), key
     assert SingleTaskConfig().ddpg.goal_anchor == 0.0
+
+
+def test_oracle_exploration_acts_the_perturbed_oracle_and_is_repeatable():
+    """--oracle-explore swaps a fraction of a batch for the task's oracle (goal perturbed, forces kept),
+    the same picks and noise for the same run seed and episode (resume acts as an uninterrupted run)."""
+    from concept2robot.learn.single_task import oracle_exploration
+    from concept2robot.trajectory import DOF
+
+    cfg = SingleTaskConfig(task=104, reward="success", oracle_explore=0.5, seed=3)
+    scenes = InitialScenes(104)
+    try:
+        seeds = list(range(16))
+        own = np.zeros((16, 7 + 7 * 49), np.float32)
+        acted, picked = oracle_exploration(cfg, scenes, seeds, own, episode=40)
+        again, picked_again = oracle_exploration(cfg, scenes, seeds, own, episode=40)
+        other, picked_other = oracle_exploration(cfg, scenes, seeds, own, episode=48)
+        oracle = scenes.oracle_actions([s for s, p in zip(seeds, picked) if p])
+        low, high = scenes.instance.model.action_low_high()
+    finally:
+        scenes.close()
+    assert 3 <= picked.sum() <= 13 and np.array_equal(picked, picked_again) and np.array_equal(acted, again)
+    assert not np.array_equal(picked, picked_other) or not np.array_equal(acted, other)
+    assert np.all(acted[~picked] == 0)  # the learner's own actions are left as they were
+    # forces are the oracle's; the goal moved by about oracle_noise of its half range, within bounds
+    assert np.allclose(acted[picked][:, DOF:], oracle[:, DOF:])
+    shift = (acted[picked][:, :3] - oracle[:, :3]) / (high[:3] - low[:3]) * 2
+    assert 0.01 < np.abs(shift).mean() < 0.1
+    assert np.all(acted >= low) and np.all(acted <= high)
+    for bad in (-0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="oracle-explore"):
+            SingleTaskConfig(oracle_explore=bad)
+
+
+def test_oracle_exploration_reaches_the_replay_buffer(tmp_path, capsys):
+    """A short real run acting the oracle every episode: the buffer holds its successes, the summary counts them."""
+    from concept2robot.learn.replay import ReplayBuffer
+
+    run = tmp_path / "run"
+    assert main(["train", "single", "--task", "93", "--reward", "success", "--oracle-explore", "1", "--episodes", "8",
+                 "--warmup", "8", "--eval-every", "8", "--eval-episodes", "2", "--workers", "1", "--out", str(run),
+                 "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["oracle_episodes"] == 8
+    assert json.loads((run / "config.json").read_text())["oracle_explore"] == 1.0
+    replay = ReplayBuffer.load(run / "replay.npz")
+    stored = replay.all()
+    assert len(replay) == 8 and stored.successes.mean() >= 0.75  # the oracle succeeds; random warm-up would not

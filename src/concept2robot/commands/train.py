@@ -31,6 +31,9 @@ def register(sub) -> None:
     s.add_argument("--goal-stage", type=float, default=None,
                    help="fraction of the episodes acting goal-only before the forces join (default 0.5, the "
                         "reference's two stages; 0: forces from the first episode)")
+    s.add_argument("--oracle-explore", type=float, default=None, metavar="F",
+                   help="ablation that uses task knowledge: this fraction of exploring episodes acts the task's "
+                        "oracle motion (goal perturbed) instead of the learner's action (default 0: off)")
     s.add_argument("--no-cem", action="store_true", help="act with the actor alone (ablation)")
     s.add_argument("--episodes", type=int, default=None,
                    help="training episodes (default: 1000, the budget of the README's stage-1 figures)")
@@ -118,6 +121,7 @@ def single_config(args) -> SingleTaskConfig:
         episodes=episodes, seed=args.seed, eval_every=eval_every, eval_episodes=eval_episodes,
         checkpoint_every=eval_every, workers=args.workers, use_cem=not args.no_cem, goal_only=args.goal_only,
         goal_stage=goal_stage,
+        oracle_explore=defaults.oracle_explore if args.oracle_explore is None else args.oracle_explore,
         **({} if args.updates_per_episode is None else {"updates_per_episode": args.updates_per_episode}),
         ddpg=stage1_ddpg_config(episodes, args.reward, **{**schedule, "vision": args.vision, "seed": args.seed,
                                              "device": args.device, **ddpg_set}),

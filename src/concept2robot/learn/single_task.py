@@ -89,6 +89,13 @@ class SingleTaskConfig:
     refine: RefineConfig | None = None  # robot-domain negatives for the video classifier (off: None)
     robot_look: str = "robot"  # "hand": every frame (policy image and reward video) shows the
     # demonstrator's hand in the robot's place (sim.world.SimConfig.robot_look)
+    oracle_explore: float = 0.0  # ablation that uses task knowledge (not the paper's method): this fraction
+    # of the exploring episodes, in both stages and in warm-up, acts the task's oracle (its motion script
+    # as goal + forces, the demonstrators' motion in robot space) with its goal perturbed by
+    # ``oracle_noise``, instead of the learner's action; the reward still scores it. Why: on 42 and 104 the
+    # reward pays the oracle more than the policies reach (benchmarks/limits_probe.py); a learner shown it
+    # that keeps it says exploration was the limit, one that leaves it says the reward does not hold it.
+    oracle_noise: float = 0.05  # std of the oracle's goal perturbation, a fraction of each goal dimension's half range
 
     def __post_init__(self) -> None:
         if self.ddpg is None:
@@ -99,6 +106,10 @@ class SingleTaskConfig:
             raise ValueError(f"updates_per_episode must be a finite number > 0, got {self.updates_per_episode}")
         if not 0.0 <= self.goal_stage <= 1.0:  # also rejects NaN
             raise ValueError(f"goal_stage (--goal-stage) is a fraction of the episodes in [0, 1], got {self.goal_stage}")
+        if not 0.0 <= self.oracle_explore <= 1.0:
+            raise ValueError(f"oracle_explore (--oracle-explore) is a fraction of the episodes in [0, 1], got {self.oracle_explore}")
+        if not (np.isfinite(self.oracle_noise) and self.oracle_noise >= 0):
+            raise ValueError(f"oracle_noise must be a finite number >= 0, got {self.oracle_noise}")
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -159,6 +170,10 @@ class InitialScenes:
             out.append(self.world.render())
         return np.stack(out)
 
+    def oracle_actions(self, seeds: list[int]) -> np.ndarray:
+        """The task's oracle action (goal + forces, within the full action space's bounds) per seed."""
+        return np.stack([self.instance.oracle(self.instance.reset(s)) for s in seeds]).astype(np.float32)
+
     def close(self) -> None:
         self.world.close()
 
@@ -218,6 +233,30 @@ def evaluate_policy(learner: DDPGCEM, task: int, episodes: int, pool, scenes: In
                               "reward": [float(x) for x in rewards], "objects": objects,
                               "actions": np.concatenate(taken)}
     return res
+
+
+def oracle_exploration(cfg: SingleTaskConfig, scenes: InitialScenes, seeds: list[int], actions: np.ndarray,
+                       episode: int) -> tuple[np.ndarray, np.ndarray]:
+    """Replace a fraction ``cfg.oracle_explore`` of a batch's actions by the oracle's, goal perturbed.
+
+    The picks and the noise are a function of the run seed and the batch's first episode, so a
+    resumed run acts as an uninterrupted one. Returns (actions, which came from the oracle).
+    """
+    from ..trajectory import DOF
+
+    rng = np.random.default_rng([cfg.seed, episode, 23])
+    pick = rng.random(len(seeds)) < cfg.oracle_explore
+    if not pick.any():
+        return actions, pick
+    low, high = scenes.instance.model.action_low_high()
+    oracle = scenes.oracle_actions([s for s, p in zip(seeds, pick) if p])
+    if oracle.shape[1] != actions.shape[1]:
+        raise ValueError(f"oracle_explore: the oracle's actions have {oracle.shape[1]} numbers, the learner's "
+                         f"{actions.shape[1]}; it needs the default trajectory steps ({scenes.instance.model.steps})")
+    oracle[:, :DOF] += rng.standard_normal((len(oracle), DOF)) * cfg.oracle_noise * (high - low)[:DOF] / 2
+    actions = actions.copy()
+    actions[pick] = np.clip(oracle, low, high)
+    return actions, pick
 
 
 def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool = True) -> dict:
@@ -324,6 +363,9 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
             seeds = [train_seed(cfg.seed, state["episode"] + i) for i in range(n)]
             images = scenes.images(seeds)
             actions = learner.act(images, [spec.template] * n, explore=True)
+            from_oracle = np.zeros(n, bool)
+            if cfg.oracle_explore:
+                actions, from_oracle = oracle_exploration(cfg, scenes, seeds, actions, state["episode"])
             results = pool.run([Job(cfg.task, s, a, keep_frames=reward_model is not None)
                                 for s, a in zip(seeds, actions)])
             records = [r.record for r in results]
@@ -342,6 +384,10 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
             tb.add_scalar("train/reward", float(np.mean(rewards[finite])) if finite.any() else 0.0, ep)
             tb.add_scalar("train/success", float(successes.mean()), ep)
             tb.add_scalar("train/noise_sigma", learner.noise_sigma(), ep)
+            if from_oracle.any():
+                state["oracle_episodes"] = state.get("oracle_episodes", 0) + int(from_oracle.sum())
+                tb.add_scalar("train/oracle_reward", float(np.nanmean(rewards[from_oracle])), ep)
+                tb.add_scalar("train/oracle_success", float(successes[from_oracle].mean()), ep)
             if refiner is not None and ep >= cfg.refine.start and ep % cfg.refine.every < n:
                 for k, v in refiner.refine().items():
                     tb.add_scalar(k, v, ep)
@@ -399,6 +445,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                # processor time of this process and its simulation workers, over every leg (runs
                # started before session 11 counted this process only in the legs before)
                "cpu_hours": state["cpu_seconds"] / 3600,
+               "oracle_episodes": state.get("oracle_episodes", 0),  # exploring episodes that acted the oracle
                "wall_hours": state["wall_seconds"] / 3600,  # every leg of a resumed run
                "code_version": started_code}  # the commit this call ran (a resumed run: its last leg's)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))

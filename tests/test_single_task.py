@@ -147,6 +147,9 @@ def test_cli_defaults_are_the_configs():
     args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused", "--goal-stage", "1.5"])
     with pytest.raises(ValueError, match="goal-stage"):
         single_config(args)
+    assert SingleTaskConfig().oracle_explore == 0.0  # the ablation is off unless asked for
+    args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused", "--oracle-explore", "0.2"])
+    assert single_config(args).oracle_explore == 0.2
 
 
 def test_goal_anchor_is_the_goal_stages_actor_and_survives_resume(tmp_path, capsys):

@@ -387,7 +387,10 @@ def limits_section(f: dict) -> list[str]:
              "the policy's action. Limit: `learner` when that is at least 2/3 (a better optimiser of this reward "
              "would find the success), `reward` when at most 1/3 (it would not), `none` when the policy already "
              "succeeds (>= 0.8). Look: how the videos were filmed (the policy always sees the look it was trained "
-             "with). Commands:", ""]
+             "with). `learner` compares the reference with one policy only: the `video_oracle10` runs (session 20, "
+             "docs/stage1-findings.md) showed the learner the oracle about a hundred times per run, and on 42, 104 "
+             "and 105 it climbed past it to motions the reward pays as much or more (or that cost less), so there "
+             "the reward is the limit after all. Commands:", ""]
     lines += [f"    {c}" for c in commands] + [""]
     lines += ["| task | reference | policy run | classifier | look | policy success | policy reward | reference success | "
               "reference reward | preferred | limit |",

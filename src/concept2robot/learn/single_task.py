@@ -15,6 +15,9 @@ One loop, in this order, each iteration:
      optimistic figure, for diagnosis), and write the last checkpoint + replay buffer so an
      interrupted run resumes exactly where it stopped.
 
+With ``oracle_explore`` set (an ablation), a fraction of the exploring episodes in step 1 act the
+task's oracle instead (``oracle_exploration``).
+
 With ``refine`` set (video reward only), every ``refine.every`` episodes the classifier is also
 fine-tuned with the newest stored episodes as negatives of the task's class (VICE-style, see
 ``rewards.robot_negatives``) and every stored reward is rescored, so the reward keeps up with
@@ -92,9 +95,10 @@ class SingleTaskConfig:
     oracle_explore: float = 0.0  # ablation that uses task knowledge (not the paper's method): this fraction
     # of the exploring episodes, in both stages and in warm-up, acts the task's oracle (its motion script
     # as goal + forces, the demonstrators' motion in robot space) with its goal perturbed by
-    # ``oracle_noise``, instead of the learner's action; the reward still scores it. Why: on 42 and 104 the
-    # reward pays the oracle more than the policies reach (benchmarks/limits_probe.py); a learner shown it
-    # that keeps it says exploration was the limit, one that leaves it says the reward does not hold it.
+    # ``oracle_noise``, instead of the learner's action; the reward still scores it. Why: it tells an
+    # exploration limit from a reward limit. A learner shown the oracle that keeps it was limited by
+    # exploration; one that leaves it was not. On 42, 104 and 105 (0.1, session 20) it left it for motions
+    # the reward pays as much or more, or that cost less (docs/stage1-findings.md).
     oracle_noise: float = 0.05  # std of the oracle's goal perturbation, a fraction of each goal dimension's half range
 
     def __post_init__(self) -> None:

@@ -150,6 +150,13 @@ def test_cli_defaults_are_the_configs():
     assert SingleTaskConfig().oracle_explore == 0.0  # the ablation is off unless asked for
     args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused", "--oracle-explore", "0.2"])
     assert single_config(args).oracle_explore == 0.2
+    assert single_config(args).oracle_noise == SingleTaskConfig().oracle_noise == 0.05
+    args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused", "--oracle-explore", "0.2",
+                                      "--oracle-noise", "0"])
+    assert single_config(args).oracle_noise == 0.0
+    args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused", "--oracle-noise", "-1"])
+    with pytest.raises(ValueError, match="oracle_noise"):
+        single_config(args)
 
 
 def test_goal_anchor_is_the_goal_stages_actor_and_survives_resume(tmp_path, capsys):

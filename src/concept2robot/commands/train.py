@@ -34,6 +34,9 @@ def register(sub) -> None:
     s.add_argument("--oracle-explore", type=float, default=None, metavar="F",
                    help="ablation that uses task knowledge: this fraction of exploring episodes acts the task's "
                         "oracle motion (goal perturbed) instead of the learner's action (default 0: off)")
+    s.add_argument("--oracle-noise", type=float, default=None, metavar="SIGMA",
+                   help="with --oracle-explore: std of the oracle's goal perturbation, a fraction of each goal "
+                        "dimension's half range (default 0.05)")
     s.add_argument("--no-cem", action="store_true", help="act with the actor alone (ablation)")
     s.add_argument("--episodes", type=int, default=None,
                    help="training episodes (default: 1000, the budget of the README's stage-1 figures)")
@@ -122,6 +125,7 @@ def single_config(args) -> SingleTaskConfig:
         checkpoint_every=eval_every, workers=args.workers, use_cem=not args.no_cem, goal_only=args.goal_only,
         goal_stage=goal_stage,
         oracle_explore=defaults.oracle_explore if args.oracle_explore is None else args.oracle_explore,
+        oracle_noise=defaults.oracle_noise if args.oracle_noise is None else args.oracle_noise,
         **({} if args.updates_per_episode is None else {"updates_per_episode": args.updates_per_episode}),
         ddpg=stage1_ddpg_config(episodes, args.reward, **{**schedule, "vision": args.vision, "seed": args.seed,
                                              "device": args.device, **ddpg_set}),

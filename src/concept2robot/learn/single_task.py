@@ -99,7 +99,7 @@ class SingleTaskConfig:
     # exploration limit from a reward limit. A learner shown the oracle that keeps it was limited by
     # exploration; one that leaves it was not. On 42, 104 and 105 (0.1, session 20) it left it for motions
     # the reward pays as much or more, or that cost less (docs/stage1-findings.md).
-    oracle_noise: float = 0.05  # std of the oracle's goal perturbation, a fraction of each goal dimension's half range
+    oracle_noise: float = 0.05  # std of the oracle's goal perturbation, a fraction of each goal dimension's half range (--oracle-noise)
 
     def __post_init__(self) -> None:
         if self.ddpg is None:
@@ -113,7 +113,7 @@ class SingleTaskConfig:
         if not 0.0 <= self.oracle_explore <= 1.0:
             raise ValueError(f"oracle_explore (--oracle-explore) is a fraction of the episodes in [0, 1], got {self.oracle_explore}")
         if not (np.isfinite(self.oracle_noise) and self.oracle_noise >= 0):
-            raise ValueError(f"oracle_noise must be a finite number >= 0, got {self.oracle_noise}")
+            raise ValueError(f"oracle_noise (--oracle-noise) must be a finite number >= 0, got {self.oracle_noise}")
 
     def to_dict(self) -> dict:
         d = asdict(self)

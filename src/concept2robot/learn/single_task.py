@@ -36,6 +36,7 @@ import numpy as np
 from ..provenance import code_version
 from ..rewards.reward import CLASSIFIER_REWARDS
 from ..rewards.robot_negatives import RefineConfig
+from ..trajectory import DOF, TrajectoryModel
 from .ddpg import STAGE1_ACTION_COST, STAGE1_GRIPPER_COST, DDPGCEM, DDPGConfig
 
 EVAL_SEED_BASE = 1_000_000  # test scenes never overlap training scenes (train seeds are below this)
@@ -114,6 +115,9 @@ class SingleTaskConfig:
             raise ValueError(f"oracle_explore (--oracle-explore) is a fraction of the episodes in [0, 1], got {self.oracle_explore}")
         if not (np.isfinite(self.oracle_noise) and self.oracle_noise >= 0):
             raise ValueError(f"oracle_noise (--oracle-noise) must be a finite number >= 0, got {self.oracle_noise}")
+        if self.oracle_explore and self.ddpg.steps != TrajectoryModel().steps:  # the oracle is fitted at the default
+            raise ValueError(f"oracle_explore needs the default trajectory steps ({TrajectoryModel().steps}), "
+                             f"got steps={self.ddpg.steps}")
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -246,17 +250,12 @@ def oracle_exploration(cfg: SingleTaskConfig, scenes: InitialScenes, seeds: list
     The picks and the noise are a function of the run seed and the batch's first episode, so a
     resumed run acts as an uninterrupted one. Returns (actions, which came from the oracle).
     """
-    from ..trajectory import DOF
-
     rng = np.random.default_rng([cfg.seed, episode, 23])
     pick = rng.random(len(seeds)) < cfg.oracle_explore
     if not pick.any():
         return actions, pick
     low, high = scenes.instance.model.action_low_high()
     oracle = scenes.oracle_actions([s for s, p in zip(seeds, pick) if p])
-    if oracle.shape[1] != actions.shape[1]:
-        raise ValueError(f"oracle_explore: the oracle's actions have {oracle.shape[1]} numbers, the learner's "
-                         f"{actions.shape[1]}; it needs the default trajectory steps ({scenes.instance.model.steps})")
     oracle[:, :DOF] += rng.standard_normal((len(oracle), DOF)) * cfg.oracle_noise * (high - low)[:DOF] / 2
     actions = actions.copy()
     actions[pick] = np.clip(oracle, low, high)

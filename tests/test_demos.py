@@ -176,3 +176,59 @@ def test_raised_near_misses_do_the_put_in_the_air_and_a_data_set_keeps_one_kind(
         check_near_miss_turn(tmp_path, DemoConfig(near_miss_per_task=2, near_miss_raise=raise_range))
     with pytest.raises(ValueError, match="near_miss_raise"):
         DemoConfig(near_miss_raise=(0.3, 0.1))
+
+
+def test_varied_motion_keeps_the_gripper_sequence_and_the_order_and_varies_the_path():
+    """``varied_motion`` skips only via-points (keys that keep the gripper as it was), so every grasp and
+    release stays; key poses stay in time order, a minimum gap apart; over many draws it skips a
+    via-point, takes a detour and moves each pose by about 1 cm, and one draw is reproducible."""
+    from concept2robot.demos.generate import (MIN_KEY_GAP, VARIETY_DROP, VARIETY_DETOUR, VARIETY_JITTER,
+                                              varied_motion)
+
+    start = np.array([0.5, 0.18, 0.1])
+    keys = [KeyPose(0.38, [0.6, 0.0, 0.1], 0.0), KeyPose(0.55, [0.6, 0.0, 0.02], 0.0),
+            KeyPose(0.63, [0.6, 0.0, 0.02], 1.0), KeyPose(0.78, [0.6, 0.0, 0.12], 1.0)]
+
+    def changes(ks):  # the gripper commands in order, repeats merged
+        seq = [0.0] + [k.opening for k in ks]
+        return [o for i, o in enumerate(seq) if i == 0 or o != seq[i - 1]]
+
+    lengths, shifts = [], []
+    for i in range(300):
+        out = varied_motion(keys, start, 0.0, np.random.default_rng(i))
+        times = [k.t for k in out]
+        assert times[0] >= MIN_KEY_GAP - 1e-9 and times[-1] <= 0.97 + 1e-9
+        assert np.all(np.diff(times) >= MIN_KEY_GAP - 1e-9)
+        assert changes(out) == [0.0, 1.0]
+        lengths.append(len(out))
+        if len(out) == len(keys):  # neither skipped nor added (or both): compare pose by pose
+            shifts.extend(np.linalg.norm(np.asarray(a.pos) - np.asarray(b.pos)) for a, b in zip(out, keys))
+    lengths = np.array(lengths)
+    assert 0.5 * VARIETY_DROP * (1 - VARIETY_DETOUR) < np.mean(lengths == 3) < 1.5 * VARIETY_DROP
+    assert 0.5 * VARIETY_DETOUR * (1 - VARIETY_DROP) < np.mean(lengths == 5) < 1.5 * VARIETY_DETOUR
+    assert VARIETY_JITTER < np.median(shifts) < 4 * VARIETY_JITTER
+    a = varied_motion(keys, start, 0.0, np.random.default_rng(7))
+    b = varied_motion(keys, start, 0.0, np.random.default_rng(7))
+    assert [k.t for k in a] == [k.t for k in b]
+
+
+def test_varied_demonstrations_share_the_scene_and_a_data_set_keeps_one_kind(tmp_path):
+    """With ``variety`` the same attempt has the same scene (objects, start) and a different motion, still
+    judged by the task's predicate; a data set records its kind and refuses the other one."""
+    from concept2robot.demos.generate import check_motion_style
+
+    plain, scene, spec, _ = perform(105, 1, 0, render_every=0)
+    varied, varied_scene, _, _ = perform(105, 1, 0, render_every=0, variety=True)
+    np.testing.assert_allclose(plain.object_poses[0], varied.object_poses[0])
+    assert not np.allclose(plain.ee_positions, varied.ee_positions, atol=2e-3)
+    assert spec.success(plain, scene)
+    check_motion_style(tmp_path, DemoConfig(motion_variety=True))
+    assert json.loads((tmp_path / "motion.json").read_text()) == {"motion_variety": True}
+    check_motion_style(tmp_path, DemoConfig(motion_variety=True))  # resuming: fine
+    with pytest.raises(ValueError, match="motion-variety"):
+        check_motion_style(tmp_path, DemoConfig())
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "yield.json").write_text("{}")  # a data set from before motion.json: scripted
+    with pytest.raises(ValueError, match="motion-variety"):
+        check_motion_style(old, DemoConfig(motion_variety=True))

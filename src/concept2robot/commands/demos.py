@@ -22,7 +22,11 @@ def register(sub) -> None:
                    help="degrees a near miss turns the motion about the vertical, either way (default 40 80)")
     g.add_argument("--near-miss-raise", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                    help="near misses are instead the motion raised LOW-HIGH m, the gripper never changing "
-                        "(done in the air, never let go; e.g. 0.12 0.3)")
+                        "(done in the air, never let go; e.g. 0.12 0.3; 0 0: the motion itself, never letting go)")
+    g.add_argument("--motion-variety", action="store_true",
+                   help="vary each demonstration's key poses: skip a via-point, take a detour, reach each pose a "
+                        "little elsewhere and earlier or later (kept only if the task's predicate holds), so the "
+                        "classifier learns the outcome, not one script's motion")
     g.add_argument("--workers", type=int, default=2)
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--json", action="store_true", help="print the yield table as JSON")
@@ -41,6 +45,7 @@ def cmd_generate(args) -> int:
     stats = generate(args.out, tasks, DemoConfig(per_task=args.per_task, seed=args.seed, workers=args.workers,
                                                  background_per_task=args.background_per_task,
                                                  near_miss_per_task=args.near_miss_per_task,
+                                                 motion_variety=args.motion_variety,
                                                  **({"near_miss_turn": tuple(args.near_miss_turn)}
                                                     if args.near_miss_turn else {}),
                                                  **({"near_miss_raise": tuple(args.near_miss_raise)}

@@ -45,13 +45,21 @@ class DemoConfig:
     # a turn that still meets the predicate is not kept, so a low end inside the task's cone costs attempts only
     near_miss_raise: tuple[float, float] | None = None  # m (low, high): near misses are instead the motion
     # raised by this much with the gripper never changing (raised_motion); None: turned
+    motion_variety: bool = False  # vary each demonstration's key poses (varied_motion): which via-points it
+    # passes, detours, where and when each key pose is reached. False: every demonstration follows its
+    # task's script, varied only in speed (the data of the shipped classifier)
 
     def __post_init__(self) -> None:
         lo, hi = self.near_miss_turn
         if not 0.0 < lo <= hi <= 180.0:
             raise ValueError(f"near_miss_turn must be degrees with 0 < low <= high <= 180, got {self.near_miss_turn}")
-        if self.near_miss_raise is not None and not 0.0 < self.near_miss_raise[0] <= self.near_miss_raise[1] <= 1.0:
-            raise ValueError(f"near_miss_raise must be metres with 0 < low <= high <= 1, got {self.near_miss_raise}")
+        if self.near_miss_raise is not None and not 0.0 <= self.near_miss_raise[0] <= self.near_miss_raise[1] <= 1.0:
+            raise ValueError(f"near_miss_raise must be metres with 0 <= low <= high <= 1, got {self.near_miss_raise}")
+
+    @property
+    def style(self) -> dict:
+        """How this data set's demonstrations move (recorded in ``motion.json``)."""
+        return {"motion_variety": bool(self.motion_variety)}
 
     @property
     def near_miss_style(self) -> dict:
@@ -191,6 +199,7 @@ def background_motion(keys, start: np.ndarray, rng: np.random.Generator):
 NEAR_MISS_BASE = 2000  # near-miss clip ids: (NEAR_MISS_BASE + task) * ID_STRIDE + attempt
 NEAR_MISS_MOVED = 0.03  # m: some object must move at least this much in a near miss
 CLIP_STREAMS = {"demo": 31, "background": 37, "near_miss": 41}  # the clip kinds; each draws its own random stream
+VARIETY_STREAM = 43  # the random stream of a demonstration's motion variety
 
 
 def clip_kind(key: int) -> tuple[str, int]:
@@ -219,6 +228,53 @@ def near_miss_motion(keys, start: np.ndarray, pivot: np.ndarray, rng: np.random.
     return pivot + turn @ (start - pivot), [replace(k, pos=pivot + turn @ (np.asarray(k.pos, float) - pivot)) for k in keys]
 
 
+VARIETY_DROP = 0.35  # chance that a demonstration skips one via-point (a key that keeps the gripper as it was)
+VARIETY_DETOUR = 0.4  # chance of a detour: a via-point inserted midway between two key poses
+DETOUR_UP = (0.02, 0.07)  # m: how far a detour rises (or, half the time, swerves sideways by the same)
+VARIETY_JITTER = 0.01  # m: std of each key pose's position offset (clipped at 2 std)
+VARIETY_TIME = 0.05  # each key pose is reached up to this fraction of the episode earlier or later
+MIN_KEY_GAP = 0.03  # key poses stay in order, at least this far apart in time
+
+
+def varied_motion(keys, start: np.ndarray, start_opening: float, rng: np.random.Generator):
+    """The task's key poses varied the way different people vary one action: sometimes a via-point is
+    skipped (straight down instead of over and down; letting go without lifting away), sometimes the hand
+    takes a detour, and every key pose is reached a little elsewhere and a little earlier or later.
+    Kept only if the task's predicate still holds, like every demonstration. Returns keys.
+
+    Why: with every demonstration following one script, the classifier learns that script's motion, not
+    the outcome the label names. Measured on the shipped classifier (session 21): the demonstrators' put
+    of 105 is paid 0.998 (hand look), the same put without the lift away 0.10, lowered straight down 0.69;
+    on 104, 0.95 against 0.005 and 0.01. Every one of those meets the predicate.
+    """
+    keys = list(keys)
+    if not keys:  # a script that stays put (e.g. "pretending"): nothing to vary
+        return keys
+    if len(keys) >= 2 and rng.random() < VARIETY_DROP:
+        openings = [start_opening] + [k.opening for k in keys]
+        via = [i for i in range(len(keys)) if keys[i].opening == openings[i]]
+        if via:
+            del keys[int(rng.choice(via))]
+    if rng.random() < VARIETY_DETOUR:
+        j = int(rng.integers(len(keys)))
+        prev_pos, prev_t = (np.asarray(start, float), 0.0) if j == 0 else (np.asarray(keys[j - 1].pos, float), keys[j - 1].t)
+        prev_open = start_opening if j == 0 else keys[j - 1].opening
+        prev_rot = None if j == 0 else keys[j - 1].rot
+        size = rng.uniform(*DETOUR_UP)
+        angle = rng.uniform(0, 2 * np.pi)
+        offset = [0.0, 0.0, size] if rng.random() < 0.5 else [size * np.cos(angle), size * np.sin(angle), 0.0]
+        mid = (prev_pos + np.asarray(keys[j].pos, float)) / 2 + offset
+        keys.insert(j, replace(keys[j], t=(prev_t + keys[j].t) / 2, pos=mid, opening=prev_open, rot=prev_rot))
+    out, last_t = [], 0.0
+    for i, k in enumerate(keys):
+        room = 0.97 - MIN_KEY_GAP * (len(keys) - 1 - i)
+        t = float(np.clip(k.t + rng.uniform(-VARIETY_TIME, VARIETY_TIME), last_t + MIN_KEY_GAP, room))
+        pos = np.asarray(k.pos, float) + np.clip(rng.normal(0.0, VARIETY_JITTER, 3), -2 * VARIETY_JITTER, 2 * VARIETY_JITTER)
+        out.append(replace(k, t=t, pos=pos))
+        last_t = t
+    return out
+
+
 def raised_motion(keys, rng: np.random.Generator, raise_range: tuple[float, float] = NEAR_MISS_RAISE):
     """The task's key poses all lifted by one height drawn from ``raise_range`` (m), the gripper kept
     at its first command throughout: the motion done in the air, never letting go. Returns keys.
@@ -232,7 +288,8 @@ def raised_motion(keys, rng: np.random.Generator, raise_range: tuple[float, floa
 
 
 def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=None, kind: str = "demo",
-            turn_range: tuple[float, float] = NEAR_MISS_TURN, raise_range: tuple[float, float] | None = None):
+            turn_range: tuple[float, float] = NEAR_MISS_TURN, raise_range: tuple[float, float] | None = None,
+            variety: bool = False):
     """Perform one randomised attempt: (record, scene, randomised spec, placeholder words).
 
     ``render_every=0`` films only the first and last frame (yield measurements, diagnosis); the
@@ -240,7 +297,8 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
     ``kind``: "demo" the task's motion script; "background" the hand holds nothing and moves beside
     the objects (:func:`background_motion`); "near_miss" the script turned off its direction
     (:func:`near_miss_motion`, by ``turn_range`` degrees), or with ``raise_range`` lifted and never
-    letting go (:func:`raised_motion`).
+    letting go (:func:`raised_motion`). ``variety``: a demonstration's key poses are varied
+    (:func:`varied_motion`; drawn from a stream of its own, so the scene is the same as without).
     """
     if kind not in CLIP_STREAMS:
         raise ValueError(f"unknown clip kind {kind!r}; use one of {tuple(CLIP_STREAMS)}")
@@ -273,6 +331,9 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
         scene = Scene(spec.id, index, poses, dict(world.object_specs), start, spec.start.opening, held, joints)
         model = TrajectoryModel()
         keys = _time_warp(spec.demo_script(scene), float(rng.uniform(*TIME_WARP)), spec.demo.timing, model.steps)
+        if kind == "demo" and variety:
+            keys = varied_motion(keys, start, spec.start.opening,
+                                 np.random.default_rng([seed, task_id, index, VARIETY_STREAM]))
         if kind == "background":
             start, keys = background_motion(keys, start, rng)
             held = None
@@ -296,9 +357,9 @@ def _result(task_id: int, index: int, ok: bool, record, placeholders: list[str])
             "frames": record.frames if ok else None, "reason": record.failure_reason}
 
 
-def attempt(task_id: int, index: int, seed: int) -> dict:
+def attempt(task_id: int, index: int, seed: int, variety: bool = False) -> dict:
     """One randomised demonstration attempt; returns its frames when the task's predicate holds."""
-    record, scene, spec, words = perform(task_id, index, seed)
+    record, scene, spec, words = perform(task_id, index, seed, variety=variety)
     ok = (not record.failed) and bool(spec.success(record, scene))
     return _result(task_id, index, ok, record, [words[n] for n in spec.placeholder_objects()])
 
@@ -352,10 +413,11 @@ class AttemptJob:
     kind: str = "demo"
     turn_range: tuple[float, float] = NEAR_MISS_TURN  # near misses only
     raise_range: tuple[float, float] | None = None  # near misses only: raised instead of turned
+    variety: bool = False  # demonstrations only: varied_motion
 
 
 ATTEMPTS = {  # per clip kind: how one job is attempted
-    "demo": lambda job: attempt(job.task, job.index, job.seed),
+    "demo": lambda job: attempt(job.task, job.index, job.seed, job.variety),
     "background": lambda job: attempt_background(job.task, job.index, job.seed),
     "near_miss": lambda job: attempt_near_miss(job.task, job.index, job.seed, job.turn_range, job.raise_range),
 }
@@ -363,6 +425,21 @@ ATTEMPTS = {  # per clip kind: how one job is attempted
 
 def _attempt_job(job: AttemptJob) -> dict:
     return ATTEMPTS[job.kind](job)
+
+
+def check_motion_style(out: Path, config: DemoConfig) -> None:
+    """Record how the demonstrations move (``out/motion.json``); refuse to add demonstrations of the
+    other kind to a data set (a resumed run must not mix scripted and varied motions). A data set
+    without the file was made before it existed: scripted."""
+    path, style = out / "motion.json", config.style
+    saved = json.loads(path.read_text()) if path.exists() else None
+    if saved is None and (out / "yield.json").exists():
+        saved = {"motion_variety": False}
+    if saved is not None and saved != style:
+        raise ValueError(f"{out} holds demonstrations made with {saved}, not {style}; use another --out "
+                         "or the same --motion-variety setting")
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(style) + "\n")
 
 
 def check_near_miss_turn(out: Path, config: DemoConfig) -> None:
@@ -397,6 +474,7 @@ def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progr
     yield_path = out / "yield.json"
     stats = json.loads(yield_path.read_text()) if yield_path.exists() else {}
     check_near_miss_turn(out, config)
+    check_motion_style(out, config)
     bg_tasks = background_tasks(tasks) if config.background_per_task else []
     nm_tasks = list(tasks) if config.near_miss_per_task else []
     done: dict[int, list[int]] = {t: [] for t in tasks + [BACKGROUND_BASE + t for t in bg_tasks]
@@ -426,7 +504,8 @@ def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progr
             while kept < want and next_index < limit:
                 wave = list(range(next_index, min(limit, next_index + max(2, 2 * config.workers))))
                 jobs = [AttemptJob(task_id, i, config.seed, kind, tuple(config.near_miss_turn),
-                                   tuple(config.near_miss_raise) if config.near_miss_raise else None) for i in wave]
+                                   tuple(config.near_miss_raise) if config.near_miss_raise else None,
+                                   config.motion_variety) for i in wave]
                 results = pool.map(_attempt_job, jobs) if pool else [_attempt_job(j) for j in jobs]
                 for res in results:  # in attempt order: the kept set does not depend on workers
                     next_index = res["index"] + 1

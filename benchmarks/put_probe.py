@@ -1,0 +1,99 @@
+"""What does the video reward pay in a put: the outcome, or the demonstrators' one motion?
+
+    .venv/bin/python benchmarks/put_probe.py [--classifier builtin|CKPT] [--tasks 104 105] [--looks robot hand] [--scenes 8] [--tag T]
+
+The put tasks' motion script (carry the block above its spot, lower it, let go, lift away) is varied
+into other motions that also put the block there, each run as an explicit path of the robot's hand
+(not an action of the policy's space, so every variant is exactly what it says) on the same held-out
+scenes: without the lift away, lowered straight down from the start instead of over and down, let go
+from above the spot, lowered slowly. Each is judged by the task's predicate and scored by the video
+reward. A reward that knows the concept pays every success alike; one that knows a single motion pays
+the script alone. Results go to benchmarks/results/put_probe.json, keyed by classifier tag, task and
+``<look>_<variant>``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+
+BESIDE = 0.15  # m: how far sideways (towards the block's start) ``put_beside`` moves the whole put
+
+
+def variants(keys: list) -> dict[str, list]:
+    """The put script's four key poses (above the spot, at the spot, let go, lifted) recombined; the
+    first six meet the task's predicate, ``hold_on`` and ``put_beside`` fail it."""
+    from concept2robot.tasks.spec import KeyPose
+
+    above, spot, opened, lift = keys
+    return {
+        "script": keys,
+        "no_lift": [above, spot, opened],
+        "straight_down": [spot, opened, lift],
+        "straight_down_no_lift": [spot, opened],
+        "release_above": [above, KeyPose(0.5, above.pos, 1.0), KeyPose(0.7, np.asarray(above.pos) + [0, 0, 0.1], 1.0)],
+        "slow_lower": [above, KeyPose(0.75, spot.pos, 0.0), KeyPose(0.83, spot.pos, 1.0), KeyPose(0.98, lift.pos, 1.0)],
+        # failures: the same motion holding on (the block goes back up), and the put 15 cm beside its spot
+        "hold_on": [above, spot, replace(opened, opening=0.0), replace(lift, opening=0.0)],
+        "put_beside": [replace(k, pos=np.asarray(k.pos) + [0.0, BESIDE, 0.0]) for k in keys],
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--classifier", default="builtin")
+    ap.add_argument("--tasks", type=int, nargs="+", default=[104, 105])
+    ap.add_argument("--looks", nargs="+", choices=["robot", "hand"], default=["robot", "hand"])
+    ap.add_argument("--scenes", type=int, default=8, help="held-out test scenes per task")
+    ap.add_argument("--tag", default=None, help="key of this classifier's rows (default: --classifier)")
+    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "put_probe.json"))
+    args = ap.parse_args()
+
+    from concept2robot.learn.single_task import EVAL_SEED_BASE
+    from concept2robot.rewards.reward import make_reward
+    from concept2robot.sim.world import SimConfig, World
+    from concept2robot.tasks.registry import get_task
+    from concept2robot.tasks.runtime import TaskInstance
+    from concept2robot.tasks.spec import script_path
+
+    reward = make_reward("video", ckpt=args.classifier)
+    seeds = [EVAL_SEED_BASE + i for i in range(args.scenes)]
+    out = Path(args.out)
+    result = json.loads(out.read_text()) if out.exists() else {}
+    tag = args.tag or args.classifier
+    command = (f"python benchmarks/put_probe.py --classifier {args.classifier} --tasks {' '.join(map(str, args.tasks))} "
+               f"--looks {' '.join(args.looks)} --scenes {args.scenes}" + (f" --tag {args.tag}" if args.tag else ""))
+    for task in args.tasks:
+        spec = get_task(task)
+        for look in args.looks:
+            t0 = time.perf_counter()
+            world = World(SimConfig(robot_look=look))
+            inst = TaskInstance(spec, world, render_every=3)
+            records: dict[str, list] = {}
+            success: dict[str, list] = {}
+            for s in seeds:
+                for name, keys in variants(spec.script(inst.reset(s))).items():
+                    scene = inst.reset(s)
+                    path = script_path(keys, scene.hand_start, scene.opening, inst.model.steps)
+                    rec = inst.executor.run_path(path, None, task, s, spec.object_names, spec.graspable,
+                                                 scene.opening, spec.probe)
+                    records.setdefault(name, []).append(rec)
+                    success.setdefault(name, []).append(inst.success(rec, scene))
+            world.close()
+            for name, recs in records.items():
+                r = reward.score(recs)
+                row = {"task": task, "look": look, "variant": name, "classifier": args.classifier, "scenes": len(seeds),
+                       "success": float(np.mean(success[name])), "reward": round(float(r.mean()), 4),
+                       "seconds": round(time.perf_counter() - t0, 1), "command": command}
+                result.setdefault(tag, {}).setdefault(str(task), {})[f"{look}_{name}"] = row
+                print(f"task {task} {look:5s} {name:22s} success {row['success']:.2f} reward {row['reward']:.3f}", flush=True)
+            out.write_text(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()

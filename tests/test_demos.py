@@ -176,6 +176,10 @@ def test_raised_near_misses_do_the_put_in_the_air_and_a_data_set_keeps_one_kind(
         check_near_miss_turn(tmp_path, DemoConfig(near_miss_per_task=2, near_miss_raise=raise_range))
     with pytest.raises(ValueError, match="near_miss_raise"):
         DemoConfig(near_miss_raise=(0.3, 0.1))
+    # raised 0 m: the motion itself, never letting go (the put probe's hold_on)
+    held, held_scene, _, _ = perform(104, 0, 0, render_every=0, kind="near_miss", raise_range=(0.0, 0.0))
+    assert held.held[-1, spec.object_names.index("block")] and not spec.success(held, held_scene)
+    assert abs(held.positions("block")[-1, 2] - miss.positions("block")[-1, 2]) > 0.1
 
 
 def test_varied_motion_keeps_the_gripper_sequence_and_the_order_and_varies_the_path():

@@ -115,7 +115,7 @@ def main() -> None:
     command = "python benchmarks/single_task_bench.py " + " ".join(
         f"--{k.replace('_', '-')}" if v is True else
         f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
-        for k, v in vars(args).items() if k not in ("out", "runs") and v not in ("", [], False))
+        for k, v in vars(args).items() if k not in ("out", "runs") and v not in ("", [], False, None))  # None: not given
     suffix = f"_{args.tag}" if args.tag else ""
     for task in args.tasks:
         for kind in args.rewards:

@@ -144,6 +144,12 @@ def test_warm_start_begins_where_its_checkpoint_ended(trained, data, tmp_path):
     assert warm["history"][-1]["val_top1"] >= 0.9 > cold["val_top1"] + 0.2
     with pytest.raises(CheckpointMismatchError, match="arch"):
         train_classifier(data, "image_compact", tmp_path / "img.pt", epochs=1, init_from=ckpt, **FAST)
+    # another input resolution fits the same weights (adaptive pooling) and keeps what they learnt
+    big = train_classifier(data, "compact", tmp_path / "big.pt", epochs=1, init_from=ckpt, size=80, **fast)
+    assert torch.load(tmp_path / "big.pt", weights_only=True)["clip"]["size"] == 80
+    assert big["val_top1"] > cold["val_top1"] + 0.2
+    with pytest.raises(CheckpointMismatchError, match="clip"):  # a clip length it never saw is refused
+        train_classifier(data, "compact", tmp_path / "short.pt", epochs=1, init_from=ckpt, clip_len=8, **fast)
 
 
 def test_resumed_run_equals_uninterrupted_run(data, tmp_path):

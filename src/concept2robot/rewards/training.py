@@ -22,6 +22,7 @@ import os
 import random
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -336,11 +337,19 @@ def train_classifier(
         torch.set_num_threads(previous_threads)
 
 
-def _check_fits(path, ck: dict, arch: str, clip: ClipConfig, labels: LabelSet, arch_kwargs: dict, hint: str) -> None:
-    """Raise :class:`CheckpointMismatchError` unless ``ck``'s weights fit the model being trained."""
+def _check_fits(path, ck: dict, arch: str, clip: ClipConfig, labels: LabelSet, arch_kwargs: dict, hint: str,
+                any_resolution: bool = False) -> None:
+    """Raise :class:`CheckpointMismatchError` unless ``ck``'s weights fit the model being trained.
+
+    ``any_resolution``: the clips' pixel size (``size``, ``short_side``) may differ, for a warm start:
+    every classifier here pools its features adaptively, so its weights fit any input resolution.
+    """
     if ck["arch"] != arch:
         raise CheckpointMismatchError(path, "arch", ck["arch"], arch, hint)
-    if ClipConfig.from_dict(dict(ck["clip"])) != clip:
+    theirs = ClipConfig.from_dict(dict(ck["clip"]))
+    if any_resolution:
+        theirs = replace(theirs, size=clip.size, short_side=clip.short_side)
+    if theirs != clip:
         raise CheckpointMismatchError(path, "clip config", dict(ck["clip"]), clip.to_dict(), hint)
     _check_labels(path, list(ck["labels"]), labels)
     if dict(ck.get("arch_kwargs") or {}) != arch_kwargs:
@@ -408,7 +417,8 @@ def _train(
     if init_from is not None and not (resume and out_ckpt.exists()):
         ck = _read_checkpoint(init_from)
         _check_fits(resolve_checkpoint(init_from), ck, arch, clip, labels, arch_kwargs,
-                    "warm-start from a checkpoint trained with the same --arch, clip and label file")
+                    "warm-start from a checkpoint trained with the same --arch, clip length and label file",
+                    any_resolution=True)
         model.load_state_dict(ck["model"])  # copies cast an exported float16 checkpoint back to float32
 
     if resume and out_ckpt.exists():

@@ -245,7 +245,9 @@ def varied_motion(keys, start: np.ndarray, start_opening: float, rng: np.random.
     Why: with every demonstration following one script, the classifier learns that script's motion, not
     the outcome the label names. Measured on the shipped classifier (session 21): the demonstrators' put
     of 105 is paid 0.998 (hand look), the same put without the lift away 0.10, lowered straight down 0.69;
-    on 104, 0.95 against 0.005 and 0.01. Every one of those meets the predicate.
+    on 104, 0.95 against 0.005 and 0.01. Every one of those meets the predicate. Fine-tuned on 12 varied
+    demonstrations per task, the classifier did not pay those motions more (``cls80var``,
+    benchmarks/put_probe.py), so it is an option, not the shipped data's setting.
     """
     keys = list(keys)
     if not keys:  # a script that stays put (e.g. "pretending"): nothing to vary

@@ -429,34 +429,30 @@ def _attempt_job(job: AttemptJob) -> dict:
     return ATTEMPTS[job.kind](job)
 
 
-def check_motion_style(out: Path, config: DemoConfig) -> None:
-    """Record how the demonstrations move (``out/motion.json``); refuse to add demonstrations of the
-    other kind to a data set (a resumed run must not mix scripted and varied motions). A data set
-    without the file was made before it existed: scripted."""
-    path, style = out / "motion.json", config.style
-    saved = json.loads(path.read_text()) if path.exists() else None
-    if saved is None and (out / "yield.json").exists():
-        saved = {"motion_variety": False}
+def _keep_one_style(path: Path, style: dict, what: str, flags: str, legacy: dict | None = None) -> None:
+    """Record ``style`` in ``path``; refuse it when the data set holds clips made another way (a resumed
+    run must not mix two). ``legacy``: the style of a data set made before ``path`` existed."""
+    saved = json.loads(path.read_text()) if path.exists() else legacy
     if saved is not None and saved != style:
-        raise ValueError(f"{out} holds demonstrations made with {saved}, not {style}; use another --out "
-                         "or the same --motion-variety setting")
-    out.mkdir(parents=True, exist_ok=True)
+        raise ValueError(f"{path.parent} holds {what} made with {saved}, not {style}; use another --out "
+                         f"or the same {flags}")
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(style) + "\n")
+
+
+def check_motion_style(out: Path, config: DemoConfig) -> None:
+    """How the demonstrations move (``out/motion.json``), one way per data set. A data set without the
+    file was made before it existed: scripted."""
+    legacy = {"motion_variety": False} if (out / "yield.json").exists() else None
+    _keep_one_style(out / "motion.json", config.style, "demonstrations", "--motion-variety setting", legacy)
 
 
 def check_near_miss_turn(out: Path, config: DemoConfig) -> None:
-    """Record how the near misses spoil the motion (turn range, or raise range) in
-    ``out/near_miss.json``; refuse to add near misses of another kind or range to a data set (a
-    resumed run must not mix two)."""
-    if not config.near_miss_per_task:
-        return
-    path, style = out / "near_miss.json", config.near_miss_style
-    saved = json.loads(path.read_text()) if path.exists() else None
-    if saved is not None and saved != style:
-        raise ValueError(f"{out} holds near misses made with {saved}, not {style}; use another --out "
-                         "or the same --near-miss-turn / --near-miss-raise")
-    out.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(style) + "\n")
+    """How the near misses spoil the motion (turn range, or raise range; ``out/near_miss.json``), one way
+    per data set."""
+    if config.near_miss_per_task:
+        _keep_one_style(out / "near_miss.json", config.near_miss_style, "near misses",
+                        "--near-miss-turn / --near-miss-raise")
 
 
 def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progress: bool = True) -> dict:

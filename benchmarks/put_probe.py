@@ -1,13 +1,14 @@
 """What does the video reward pay in a put: the outcome, or the demonstrators' one motion?
 
-    .venv/bin/python benchmarks/put_probe.py [--classifier builtin|CKPT] [--tasks 104 105] [--looks robot hand] [--scenes 8] [--tag T]
+    .venv/bin/python benchmarks/put_probe.py [--classifier builtin|CKPT [CKPT ...]] [--tasks 104 105] [--looks robot hand] [--scenes 8] [--tag T]
 
 The put tasks' motion script (carry the block above its spot, lower it, let go, lift away) is varied
 into other motions that also put the block there, each run as an explicit path of the robot's hand
 (not an action of the policy's space, so every variant is exactly what it says) on the same held-out
 scenes: without the lift away, lowered straight down from the start instead of over and down, let go
 from above the spot, lowered slowly. Each is judged by the task's predicate and scored by the video
-reward. A reward that knows the concept pays every success alike; one that knows a single motion pays
+reward (several --classifier: their geometric-mean ensemble, which may mix video and image
+classifiers). A reward that knows the concept pays every success alike; one that knows a single motion pays
 the script alone. Results go to benchmarks/results/put_probe.json, keyed by classifier tag, task and
 ``<look>_<variant>``.
 """
@@ -46,7 +47,8 @@ def variants(keys: list) -> dict[str, list]:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--classifier", default="builtin")
+    ap.add_argument("--classifier", nargs="+", default=["builtin"],
+                    help="one checkpoint, or several: their geometric-mean ensemble (video and image members)")
     ap.add_argument("--tasks", type=int, nargs="+", default=[104, 105])
     ap.add_argument("--looks", nargs="+", choices=["robot", "hand"], default=["robot", "hand"])
     ap.add_argument("--scenes", type=int, default=8, help="held-out test scenes per task")
@@ -61,12 +63,13 @@ def main() -> None:
     from concept2robot.tasks.runtime import TaskInstance
     from concept2robot.tasks.spec import script_path
 
-    reward = make_reward("video", ckpt=args.classifier)
+    reward = make_reward("video", ckpt=args.classifier if len(args.classifier) > 1 else args.classifier[0])
+    classifier = " ".join(args.classifier)
     seeds = [EVAL_SEED_BASE + i for i in range(args.scenes)]
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() else {}
-    tag = args.tag or args.classifier
-    command = (f"python benchmarks/put_probe.py --classifier {args.classifier} --tasks {' '.join(map(str, args.tasks))} "
+    tag = args.tag or classifier
+    command = (f"python benchmarks/put_probe.py --classifier {classifier} --tasks {' '.join(map(str, args.tasks))} "
                f"--looks {' '.join(args.looks)} --scenes {args.scenes}" + (f" --tag {args.tag}" if args.tag else ""))
     for task in args.tasks:
         spec = get_task(task)
@@ -87,11 +90,15 @@ def main() -> None:
             world.close()
             for name, recs in records.items():
                 r = reward.score(recs)
-                row = {"task": task, "look": look, "variant": name, "classifier": args.classifier, "scenes": len(seeds),
+                row = {"task": task, "look": look, "variant": name, "classifier": classifier, "scenes": len(seeds),
                        "success": float(np.mean(success[name])), "reward": round(float(r.mean()), 4),
                        "seconds": round(time.perf_counter() - t0, 1), "command": command}
+                if hasattr(reward, "member_scores"):  # an ensemble: what each member paid
+                    members = reward.member_scores([q.frames for q in recs], [task] * len(recs))
+                    row["members"] = [round(float(m.mean()), 4) for m in members]
                 result.setdefault(tag, {}).setdefault(str(task), {})[f"{look}_{name}"] = row
-                print(f"task {task} {look:5s} {name:22s} success {row['success']:.2f} reward {row['reward']:.3f}", flush=True)
+                print(f"task {task} {look:5s} {name:22s} success {row['success']:.2f} reward {row['reward']:.3f}"
+                      + (f" members {row['members']}" if "members" in row else ""), flush=True)
             out.write_text(json.dumps(result, indent=1))
 
 

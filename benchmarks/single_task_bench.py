@@ -97,6 +97,9 @@ def main() -> None:
                     help="fraction of the episodes acting goal-only before the forces join (default: SingleTaskConfig's)")
     ap.add_argument("--oracle-explore", type=float, default=None,
                     help="fraction of exploring episodes acting the task's oracle, goal perturbed (ablation; use with --tag)")
+    ap.add_argument("--reward-transform", choices=["prob", "sigmoid", "log"], default=None,
+                    help="the classifier's probability as reward (prob, the default), the reference's "
+                         "sigmoid(num_classes p - 2), or log10 p mapped to [0, 1] (use with --tag)")
     ap.add_argument("--no-cem", action="store_true", help="CEM off for every kind of this command (use with --tag)")
     ap.add_argument("--cache", default="data/cache78", help="decoded-frame cache of the demos (refined runs)")
     ap.add_argument("--tag", default="", help="suffix of the run directories and result keys")
@@ -130,6 +133,8 @@ def main() -> None:
                 settings["goal_stage"] = args.goal_stage
             if args.oracle_explore is not None:
                 settings["oracle_explore"] = args.oracle_explore
+            if args.reward_transform is not None:
+                settings["reward_transform"] = args.reward_transform
             if not args.tag and settings != default_settings(kind):
                 raise SystemExit(f"{kind}: settings other than c2r train single's defaults need a --tag, so "
                                  f"that the row {kind!r} keeps meaning the defaults")
@@ -154,6 +159,7 @@ def main() -> None:
                     checkpoint_every=args.eval_every, goal_only=kind == "goal_only", use_cem=settings["use_cem"],
                     goal_stage=settings.get("goal_stage", DEFAULTS.goal_stage),
                     oracle_explore=settings.get("oracle_explore", DEFAULTS.oracle_explore),
+                    reward_transform=settings.get("reward_transform"),
                     workers=args.workers, updates_per_episode=args.updates_per_episode, refine=refine, robot_look=args.robot_look,
                     ddpg=stage1_ddpg_config(args.episodes, reward, **{"warmup_episodes": args.warmup, "seed": seed, **ddpg_set}),
                 )

@@ -323,6 +323,23 @@ def test_image_reward_and_success_reward(data, tmp_path):
         make_reward("video")
 
 
+def test_a_video_ensemble_takes_an_image_member_that_reads_its_own_clip(trained, data, tmp_path):
+    """Video x image (first + last frame): each member scores with its own preprocessing, and the
+    geometric mean is of the two single rewards; an image ensemble refuses a video member."""
+    video_ckpt, _ = trained
+    image_ckpt = tmp_path / "image.pt"
+    train_classifier(data, "image_compact", image_ckpt, epochs=2, tensorboard=False, **FAST)
+    records = [_record(f, cid) for f, cid in _validation_videos(data)[:6]]
+    p_video = VideoClassifierReward(video_ckpt).score(records)
+    p_image = ImageClassifierReward(image_ckpt).score(records)
+    mixed = make_reward("video", ckpt=[video_ckpt, image_ckpt])
+    assert [type(m) for m in mixed.members] == [VideoClassifierReward, ImageClassifierReward]
+    assert np.allclose(mixed.score(records), np.sqrt(p_video * p_image), atol=1e-5)
+    assert not np.allclose(p_video, p_image, atol=1e-3)  # the members really differ
+    with pytest.raises(CheckpointMismatchError, match="classifier kind"):
+        make_reward("image", ckpt=[image_ckpt, video_ckpt])
+
+
 # -- robot-domain negatives (VICE-style refinement) -------------------------------------------------
 def test_negative_class_loss_is_minus_log_one_minus_p():
     from concept2robot.rewards.robot_negatives import negative_class_loss

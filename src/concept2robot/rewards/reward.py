@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from concept2robot.demos.sthsth import LabelSet, clip_from_frames, load_labels
-from concept2robot.rewards.training import load_classifier
+from concept2robot.rewards.training import checkpoint_kind, load_classifier
 from concept2robot.sim.record import EpisodeRecord
 
 __all__ = [
@@ -196,6 +196,12 @@ class ClassifierEnsembleReward:
     another trained on other demonstrations (measured on the final policies of tasks 42 and 87:
     0.51 and 0.90 under one classifier, 0.05 and 0.06 under the other, the oracle 0.76-0.87 under
     both). ``combine``: "geomean" (default; a member near zero vetoes), "min", or "mean".
+
+    A video ensemble may include image (first + last frame) classifiers: each member reads the clip
+    its own checkpoint was trained on. Why: the video classifier pays the demonstrators' motion and
+    cannot see a put's outcome in a few pixels (``benchmarks/put_probe.py``), while an image member
+    at native resolution sees the final state, so their geometric mean needs both the motion and
+    the outcome. An image ensemble takes image members only.
     """
 
     def __init__(
@@ -215,9 +221,13 @@ class ClassifierEnsembleReward:
             raise ValueError(f"combine must be one of {ENSEMBLE_COMBINES}, got {combine!r}")
         if transform not in REWARD_TRANSFORMS:
             raise ValueError(f"transform must be one of {REWARD_TRANSFORMS}, got {transform!r}")
-        cls = VideoClassifierReward if kind == "video" else ImageClassifierReward
+        if kind not in CLASSIFIER_REWARDS:
+            raise ValueError(f"an ensemble's kind must be one of {CLASSIFIER_REWARDS}, got {kind!r}")
         labels = labels if labels is not None else load_labels()
-        self.members = [cls(c, transform="prob", device=device, batch_size=batch_size, labels=labels) for c in ckpts]
+        self.members = []
+        for c in ckpts:  # an image ensemble's members are checked to be image classifiers when loaded
+            cls = ImageClassifierReward if kind == "image" or checkpoint_kind(c) == "image" else VideoClassifierReward
+            self.members.append(cls(c, transform="prob", device=device, batch_size=batch_size, labels=labels))
         self.kind, self.combine, self.transform = kind, combine, transform
         self.failed_reward = float(failed_reward)
         self.num_classes = len(labels)

@@ -152,6 +152,14 @@ def check_knows_task(ckpt: str | os.PathLike, task_id: int) -> None:
             f"(`c2r demos generate --tasks {task_id} ...`, then `c2r classifier train`), or use `--classifier builtin`")
 
 
+def checkpoint_kind(ckpt: str | os.PathLike) -> str:
+    """"video" or "image" (first + last frame): what a classifier checkpoint reads."""
+    arch = _read_checkpoint(ckpt).get("arch")
+    if arch not in ARCHS:
+        raise CheckpointMismatchError(resolve_checkpoint(ckpt), "arch", arch, sorted(ARCHS), "unknown architecture")
+    return "image" if is_image_arch(arch) else "video"
+
+
 def load_classifier(
     ckpt: str | os.PathLike,
     device: str | torch.device = "cpu",

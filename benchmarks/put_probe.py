@@ -9,7 +9,9 @@ scenes: without the lift away, lowered straight down from the start instead of o
 from above the spot, lowered slowly. Each is judged by the task's predicate and scored by the video
 reward (several --classifier: their geometric-mean ensemble, which may mix video and image
 classifiers). A reward that knows the concept pays every success alike; one that knows a single motion pays
-the script alone. Results go to benchmarks/results/put_probe.json, keyed by classifier tag, task and
+the script alone. ``goal_only``: the limits probe's constant goal-only put (no forces: the block
+lowered straight down behind / in front of the box, the gripper opening on the way), what stage 1's
+goal-only first half can reach. Results go to benchmarks/results/put_probe.json, keyed by classifier tag, task and
 ``<look>_<variant>``.
 """
 from __future__ import annotations
@@ -62,6 +64,7 @@ def main() -> None:
     from concept2robot.tasks.registry import get_task
     from concept2robot.tasks.runtime import TaskInstance
     from concept2robot.tasks.spec import script_path
+    from limits_probe import REFERENCE_GOALS
 
     reward = make_reward("video", ckpt=args.classifier if len(args.classifier) > 1 else args.classifier[0])
     classifier = " ".join(args.classifier)
@@ -87,6 +90,13 @@ def main() -> None:
                                                  scene.opening, spec.probe)
                     records.setdefault(name, []).append(rec)
                     success.setdefault(name, []).append(inst.success(rec, scene))
+                if task in REFERENCE_GOALS:  # what a goal-only action can do: lower the block straight, opening on the way
+                    scene = inst.reset(s)
+                    action = np.zeros(inst.model.action_dim, np.float32)
+                    action[:7] = REFERENCE_GOALS[task]
+                    rec = inst.run(action)
+                    records.setdefault("goal_only", []).append(rec)
+                    success.setdefault("goal_only", []).append(inst.success(rec, scene))
             world.close()
             for name, recs in records.items():
                 r = reward.score(recs)

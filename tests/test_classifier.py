@@ -338,6 +338,8 @@ def test_a_video_ensemble_takes_an_image_member_that_reads_its_own_clip(trained,
     assert not np.allclose(p_video, p_image, atol=1e-3)  # the members really differ
     with pytest.raises(CheckpointMismatchError, match="classifier kind"):
         make_reward("image", ckpt=[image_ckpt, video_ckpt])
+    with pytest.raises(ValueError, match="plateau_patience"):
+        train_classifier(data, "image_compact", tmp_path / "bad.pt", epochs=1, plateau_patience=-1, **FAST)
 
 
 # -- robot-domain negatives (VICE-style refinement) -------------------------------------------------

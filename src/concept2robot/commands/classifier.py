@@ -49,6 +49,7 @@ def _train(args: argparse.Namespace) -> int:
         num_threads=args.threads,
         background_weight=args.background_weight,
         init_from=args.init,
+        plateau_patience=args.plateau_patience,
     )
     if args.json:
         print(json.dumps(_jsonable(summary)))
@@ -126,6 +127,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                          "'background' clips (`c2r demos generate --background-per-task`) to uniform")
     tr.add_argument("--init", default=None, metavar="CKPT",
                     help='warm-start from this checkpoint\'s weights (or "builtin"): same arch and clip, fresh optimiser')
+    tr.add_argument("--plateau-patience", type=int, default=2, metavar="EPOCHS",
+                    help="epochs without a lower validation loss before the learning rate halves (default 2; "
+                         "raise it for a small data set, whose validation loss is noisy)")
     tr.add_argument("--no-tensorboard", action="store_true")
     tr.add_argument("--restart", action="store_true", help="ignore an existing checkpoint at --out and overwrite it")
     tr.set_defaults(func=_train)

@@ -315,6 +315,7 @@ def train_classifier(
     num_threads: int | None = None,
     background_weight: float = 0.0,
     init_from: str | os.PathLike | None = None,
+    plateau_patience: int = 2,
 ) -> dict:
     """Train a classifier on a Sth-Sth-layout data set; returns a summary (history, final metrics, paths).
 
@@ -333,6 +334,9 @@ def train_classifier(
     ``init_from`` warm-starts a new run from another checkpoint's weights (same arch, clip and label
     set; a fresh optimiser, epochs counted from 0), e.g. to add classes to a trained classifier in a
     fraction of the steps; a run resumed from ``out_ckpt`` ignores it (its weights already hold it).
+    ``plateau_patience``: epochs without a lower validation loss before the learning rate halves. A
+    small data set with a few validation clips a class needs more (its validation loss is noisy,
+    and at 2 the rate was gone within 15 epochs while the training accuracy was still 0.15).
     """
     args = dict(locals())
     del args["num_threads"]
@@ -367,7 +371,7 @@ def _check_fits(path, ck: dict, arch: str, clip: ClipConfig, labels: LabelSet, a
 def _train(
     data_dir, arch, out_ckpt, epochs, batch_size, lr, seed, device, optimizer, weight_decay, momentum, clip_len, size,
     short_side, num_workers, cache_dir, classes, video_dir, val_split, log_dir, tensorboard, progress, resume,
-    arch_kwargs, label_smoothing, background_weight, init_from,
+    arch_kwargs, label_smoothing, background_weight, init_from, plateau_patience,
 ) -> dict:
     from tqdm.auto import tqdm
 
@@ -413,12 +417,14 @@ def _train(
         "optimizer": optimizer, "weight_decay": weight_decay, "momentum": momentum, "classes": train_ds.classes,
         "num_workers": int(num_workers), "label_smoothing": float(label_smoothing), "train_clips": len(train_ds),
         "val_clips": len(val_ds) if val_ds is not None else 0,
-        "init_from": str(init_from) if init_from is not None else None,
+        "init_from": str(init_from) if init_from is not None else None, "plateau_patience": plateau_patience,
         "trained_classes": sorted(c for c in train_ds.class_counts() if c >= 0),  # what its scores mean anything for
     }
     model = make_classifier(arch, num_classes=len(labels), **arch_kwargs).to(dev)
     opt = _make_optimizer(optimizer, model.parameters(), lr, weight_decay, momentum)
-    sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, mode="min", factor=0.5, patience=2)
+    if not (isinstance(plateau_patience, int) and plateau_patience >= 0):
+        raise ValueError(f"plateau_patience must be an integer >= 0 (epochs), got {plateau_patience!r}")
+    sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, mode="min", factor=0.5, patience=plateau_patience)
     history: list[dict] = []
     start_epoch = 0
 

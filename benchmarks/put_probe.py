@@ -66,7 +66,12 @@ def main() -> None:
     from concept2robot.tasks.spec import script_path
     from limits_probe import REFERENCE_GOALS
 
-    reward = make_reward("video", ckpt=args.classifier if len(args.classifier) > 1 else args.classifier[0])
+    from concept2robot.rewards.training import checkpoint_kind
+
+    if len(args.classifier) > 1:
+        reward = make_reward("video", ckpt=args.classifier)
+    else:  # one checkpoint: a video or an image (first + last frame) classifier
+        reward = make_reward(checkpoint_kind(args.classifier[0]), ckpt=args.classifier[0])
     classifier = " ".join(args.classifier)
     seeds = [EVAL_SEED_BASE + i for i in range(args.scenes)]
     out = Path(args.out)

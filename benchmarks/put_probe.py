@@ -30,7 +30,7 @@ BESIDE = 0.15  # m: how far sideways (towards the block's start) ``put_beside`` 
 
 def variants(keys: list) -> dict[str, list]:
     """The put script's four key poses (above the spot, at the spot, let go, lifted) recombined; the
-    first six meet the task's predicate, ``hold_on`` and ``put_beside`` fail it."""
+    first six meet the task's predicate, ``hold_on``, ``hold_at_spot`` and ``put_beside`` fail it."""
     from concept2robot.tasks.spec import KeyPose
 
     above, spot, opened, lift = keys
@@ -41,8 +41,10 @@ def variants(keys: list) -> dict[str, list]:
         "straight_down_no_lift": [spot, opened],
         "release_above": [above, KeyPose(0.5, above.pos, 1.0), KeyPose(0.7, np.asarray(above.pos) + [0, 0, 0.1], 1.0)],
         "slow_lower": [above, KeyPose(0.75, spot.pos, 0.0), KeyPose(0.83, spot.pos, 1.0), KeyPose(0.98, lift.pos, 1.0)],
-        # failures: the same motion holding on (the block goes back up), and the put 15 cm beside its spot
+        # failures: the same motion holding on (the block goes back up), lowered onto its spot and held
+        # there, and the put 15 cm beside its spot
         "hold_on": [above, spot, replace(opened, opening=0.0), replace(lift, opening=0.0)],
+        "hold_at_spot": [above, spot, replace(opened, opening=0.0)],  # lowered onto the spot, never let go
         "put_beside": [replace(k, pos=np.asarray(k.pos) + [0.0, BESIDE, 0.0]) for k in keys],
     }
 

@@ -473,6 +473,57 @@ def depth_section(f: dict) -> list[str]:
     return lines + [""]
 
 
+PUT_VARIANTS = ("script", "no_lift", "straight_down", "straight_down_no_lift", "release_above", "slow_lower",
+                "goal_only", "hold_on", "hold_at_spot", "put_beside")  # the last three fail the predicate
+
+
+def put_section(f: dict) -> list[str]:
+    """put_probe.json: what each classifier (or ensemble) pays variants of a put, robot look / hand look."""
+    commands = sorted({row["command"] for tasks in f.values() for variants in tasks.values() for row in variants.values()})
+    lines = ["#### What the reward pays in a put (`benchmarks/results/put_probe.json`)", "",
+             "Variants of the put script (carry above the spot, lower, let go, lift away) act as explicit paths of the "
+             "robot's hand on 8 held-out scenes (`benchmarks/put_probe.py`); `goal_only` is the limits probe's constant "
+             "goal-only put. The first seven meet the task's predicate, the last three (hold on, held at the spot, 15 cm "
+             "beside) fail it. Each cell: the mean reward under the robot look / the hand look (`-`: not measured). "
+             "A reward that knows the concept pays the first seven above the last three. Commands:", ""]
+    lines += [f"    {c}" for c in commands] + [""]
+    lines += ["| classifier | task | " + " | ".join(v.replace("_", " ") for v in PUT_VARIANTS) + " |",
+              "|---|---|" + "---|" * len(PUT_VARIANTS)]
+
+    def cell(rows: dict, variant: str) -> str:
+        return " / ".join(fmt(rows[f"{look}_{variant}"]["reward"], 3) if f"{look}_{variant}" in rows else "-"
+                          for look in ("robot", "hand"))
+
+    for name, tasks in f.items():
+        for task, rows in sorted(tasks.items()):
+            lines.append(f"| {name} | {task} | " + " | ".join(cell(rows, v) for v in PUT_VARIANTS) + " |")
+    return lines + [""]
+
+
+def transform_section(f: dict) -> list[str]:
+    """transform_probe.json: a motion cut short, paid under each reward transform."""
+    commands = sorted({e["command"] for tasks in f.values() for e in tasks.values()})
+    lines = ["#### The reward transforms on a motion cut short (`benchmarks/results/transform_probe.json`)", "",
+             "Each task's constant goal-only action that meets its predicate acts on 8 held-out scenes with its motion "
+             "scaled (`benchmarks/transform_probe.py`); the classifier's probability p of the task's class is mapped by "
+             "each stage-1 reward transform: `prob` (p, the default), `sigmoid` (the reference's sigmoid(174 p - 2)) "
+             "and `log`. Each cell: success, then prob / sigmoid / log. *Margin*: the best-paid failing scale minus "
+             "the least-paid succeeding one, per transform (>= 0: a cut-short failure is paid as much as the task). "
+             "Commands:", ""]
+    lines += [f"    {c}" for c in commands] + [""]
+    scales = list(next(iter(next(iter(f.values())).values()))["scales"])
+    lines += ["| classifier | task | " + " | ".join(f"x {k}" for k in scales) + " | margin prob / sigmoid / log |",
+              "|---|---|" + "---|" * (len(scales) + 1)]
+    for name, tasks in f.items():
+        for task, e in sorted(tasks.items(), key=lambda kv: int(kv[0])):
+            cells = [f"{fmt(v['success'])}: {fmt(v['prob'], 3)} / {fmt(v['sigmoid'])} / {fmt(v['log'])}"
+                     for v in e["scales"].values()]
+            m = e.get("failure_minus_success")
+            margin = " / ".join(f"{m[t]:+.3f}" for t in ("prob", "sigmoid", "log")) if m else "-"
+            lines.append(f"| {name} | {task} | " + " | ".join(cells) + f" | {margin} |")
+    return lines + [""]
+
+
 CEM_VARIANTS = {"64/6/0.1/best": "CEM (default)", "64/6/0.1/mean": "CEM, elite mean", "256/10/0.3/best": "CEM, wide"}
 
 
@@ -539,7 +590,8 @@ DETAIL_SECTIONS = ("## Stage 1: every run", ("single_task.json", single_section)
                    ("single_task_tuning.json", tuning_section),
                    "## What limits stage 1: the probes", ("limits_probe.json", limits_section),
                    ("replay_probe.json", replay_section),
-                   ("depth_probe.json", depth_section), ("cem_probe.json", cem_section),
+                   ("depth_probe.json", depth_section), ("put_probe.json", put_section),
+                   ("transform_probe.json", transform_section), ("cem_probe.json", cem_section),
                    ("fooling_probe.json", fooling_section),
                    "## Classifier variants and demonstrations", ("classifier.json", None),
                    ("demo_yield.json", yield_section),

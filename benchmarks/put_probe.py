@@ -65,10 +65,9 @@ def main() -> None:
     from concept2robot.sim.world import SimConfig, World
     from concept2robot.tasks.registry import get_task
     from concept2robot.tasks.runtime import TaskInstance
+    from concept2robot.rewards.training import checkpoint_kind
     from concept2robot.tasks.spec import script_path
     from limits_probe import REFERENCE_GOALS
-
-    from concept2robot.rewards.training import checkpoint_kind
 
     if len(args.classifier) > 1:
         reward = make_reward("video", ckpt=args.classifier)

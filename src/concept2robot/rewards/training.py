@@ -152,12 +152,20 @@ def check_knows_task(ckpt: str | os.PathLike, task_id: int) -> None:
             f"(`c2r demos generate --tasks {task_id} ...`, then `c2r classifier train`), or use `--classifier builtin`")
 
 
+def _known_arch(path: Path, data: dict) -> str:
+    """The checkpoint's architecture, or :class:`CheckpointMismatchError` if it is not one of ours."""
+    if data.get("arch") not in ARCHS:
+        raise CheckpointMismatchError(path, "arch", data.get("arch"), sorted(ARCHS), "unknown architecture")
+    return data["arch"]
+
+
+def _arch_kind(arch: str) -> str:
+    return "image" if is_image_arch(arch) else "video"
+
+
 def checkpoint_kind(ckpt: str | os.PathLike) -> str:
     """"video" or "image" (first + last frame): what a classifier checkpoint reads."""
-    arch = _read_checkpoint(ckpt).get("arch")
-    if arch not in ARCHS:
-        raise CheckpointMismatchError(resolve_checkpoint(ckpt), "arch", arch, sorted(ARCHS), "unknown architecture")
-    return "image" if is_image_arch(arch) else "video"
+    return _arch_kind(_known_arch(resolve_checkpoint(ckpt), _read_checkpoint(ckpt)))
 
 
 def load_classifier(
@@ -177,12 +185,11 @@ def load_classifier(
     """
     path = resolve_checkpoint(ckpt)
     data = _read_checkpoint(path)
-    if data.get("arch") not in ARCHS:
-        raise CheckpointMismatchError(path, "arch", data.get("arch"), sorted(ARCHS), "unknown architecture")
+    _known_arch(path, data)
     if arch is not None and data["arch"] != arch:
         raise CheckpointMismatchError(path, "arch", data["arch"], arch)
     if kind is not None:
-        found_kind = "image" if is_image_arch(data["arch"]) else "video"
+        found_kind = _arch_kind(data["arch"])
         if found_kind != kind:
             raise CheckpointMismatchError(path, "classifier kind", f"{found_kind} ({data['arch']})", kind)
     if num_classes is not None and int(data["num_classes"]) != int(num_classes):
@@ -377,6 +384,8 @@ def _train(
 
     if arch not in ARCHS:
         raise ValueError(f"unknown classifier arch {arch!r}; choose one of {sorted(ARCHS)}")
+    if not (isinstance(plateau_patience, int) and plateau_patience >= 0):
+        raise ValueError(f"plateau_patience must be an integer >= 0 (epochs), got {plateau_patience!r}")
     t_start = time.perf_counter()
     data_dir = Path(data_dir)
     out_ckpt = Path(out_ckpt)
@@ -422,8 +431,6 @@ def _train(
     }
     model = make_classifier(arch, num_classes=len(labels), **arch_kwargs).to(dev)
     opt = _make_optimizer(optimizer, model.parameters(), lr, weight_decay, momentum)
-    if not (isinstance(plateau_patience, int) and plateau_patience >= 0):
-        raise ValueError(f"plateau_patience must be an integer >= 0 (epochs), got {plateau_patience!r}")
     sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, mode="min", factor=0.5, patience=plateau_patience)
     history: list[dict] = []
     start_epoch = 0

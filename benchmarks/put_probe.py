@@ -105,13 +105,15 @@ def main() -> None:
                     success.setdefault("goal_only", []).append(inst.success(rec, scene))
             world.close()
             for name, recs in records.items():
-                r = reward.score(recs)
+                if hasattr(reward, "score_with_members"):  # an ensemble: also what each member paid
+                    r, members = reward.score_with_members(recs)
+                else:
+                    r, members = reward.score(recs), None
                 row = {"task": task, "look": look, "variant": name, "classifier": classifier, "scenes": len(seeds),
                        "success": float(np.mean(success[name])), "reward": round(float(r.mean()), 4),
                        "seconds": round(time.perf_counter() - t0, 1), "command": command}
-                if hasattr(reward, "member_scores"):  # an ensemble: what each member paid
-                    members = reward.member_scores([q.frames for q in recs], [task] * len(recs))
-                    row["members"] = [round(float(m.mean()), 4) for m in members]
+                if members is not None:
+                    row["members"] = [round(float(np.nanmean(m)), 4) for m in members]
                 result.setdefault(tag, {}).setdefault(str(task), {})[f"{look}_{name}"] = row
                 print(f"task {task} {look:5s} {name:22s} success {row['success']:.2f} reward {row['reward']:.3f}"
                       + (f" members {row['members']}" if "members" in row else ""), flush=True)

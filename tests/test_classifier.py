@@ -240,6 +240,9 @@ def test_ensemble_reward_combines_its_members_and_a_doubting_member_vetoes(train
     g = geo.score(records)
     assert g[-1] == pytest.approx(-0.1)  # failed episodes are not scored
     assert np.allclose(g[:-1], np.sqrt(p[0] * p[1]), atol=1e-5)
+    rewards, members = geo.score_with_members(records)  # one pass gives both, for probes
+    assert np.array_equal(rewards, g) and np.allclose(members[:, :-1], p, atol=1e-6)
+    assert np.isnan(members[:, -1]).all()  # a failed episode is no member's score
     lo = make_reward("video", ckpt=[ckpt, weak], combine="min").score(records)[:-1]
     mean = make_reward("video", ckpt=[ckpt, weak], combine="mean").score(records)[:-1]
     assert np.allclose(lo, p.min(0), atol=1e-6) and np.allclose(mean, p.mean(0), atol=1e-6)

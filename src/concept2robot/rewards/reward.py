@@ -259,12 +259,29 @@ class ClassifierEnsembleReward:
         """Rewards for raw videos (no failure handling): one per (video, task id) pair."""
         if len(frames) == 0:
             return np.zeros(0, dtype=np.float32)
-        p = self.combined_probability(self.member_scores(frames, task_ids))
+        return self.reward_of(self.member_scores(frames, task_ids))
+
+    def reward_of(self, member_probs: np.ndarray) -> np.ndarray:
+        """(M, N) member probabilities -> (N,) rewards: combined, then transformed."""
+        p = self.combined_probability(member_probs)
         return transform_probability(p, self.transform, self.num_classes).astype(np.float32)
 
     def score(self, records: Sequence[EpisodeRecord]) -> np.ndarray:
         """One reward per record; failed episodes get ``failed_reward`` and are not scored."""
-        return score_unless_failed(records, self.score_videos, self.failed_reward)
+        return self.score_with_members(records)[0]
+
+    def score_with_members(self, records: Sequence[EpisodeRecord]) -> tuple[np.ndarray, np.ndarray]:
+        """One pass over the members: (N,) rewards as :meth:`score`, and (M, N) each member's
+        probability of the task's class (NaN for failed episodes). Why: probes report both."""
+        members = np.full((len(self.members), len(records)), np.nan, dtype=np.float32)
+        ok = [i for i, r in enumerate(records) if not r.failed]
+
+        def score_and_keep(frames, task_ids):
+            probs = self.member_scores(frames, task_ids)
+            members[:, ok] = probs
+            return self.reward_of(probs)
+
+        return score_unless_failed(records, score_and_keep, self.failed_reward), members
 
 
 CLASSIFIER_REWARDS = ("video", "image")  # the reward kinds scored by a learnt classifier

@@ -23,7 +23,22 @@ RESULTS = ROOT / "benchmarks" / "results"
 
 def load(name: str) -> dict | None:
     p = RESULTS / name
-    return json.loads(p.read_text()) if p.exists() else None
+    if not p.exists():
+        return None
+    data = json.loads(p.read_text())
+    return seed_ordered(data) if name == "single_task.json" else data
+
+
+def seed_ordered(results: dict) -> dict:
+    """Each stage-1 row's per-seed figures in seed order. Why: two benches running seeds of one row
+    side by side store them in the order they finished, and the tables list seeds (and take seed 0's
+    curve) by position."""
+    for rows in results.values():
+        for e in rows.values():
+            for k, v in e.items():
+                if isinstance(v, dict) and v and all(str(x).isdigit() for x in v):
+                    e[k] = dict(sorted(v.items(), key=lambda kv: int(kv[0])))
+    return results
 
 
 def fmt(v, digits=2) -> str:
@@ -216,7 +231,7 @@ def headline_section(s: dict) -> list[str]:
 
 # The settings set against the `video` row seed by seed (benchmarks/compare_rows.py): the hypotheses and
 # the ablations a reader asks about first. Rows with fewer common seeds are left to the script.
-PAIRED_AGAINST_VIDEO = ("no_cem", "goal_only", "video_anchor5", "video_anchor1", "video_handlook", "video_fingers", "video_gs0", "video_oracle10", "video_sigmoid")
+PAIRED_AGAINST_VIDEO = ("no_cem", "goal_only", "video_anchor5", "video_anchor1", "video_handlook", "video_fingers", "video_gs0", "video_oracle10", "video_sigmoid", "video_log")
 
 
 def paired_lines(s: dict, metrics: tuple[str, ...] = ("success",)) -> list[str]:
@@ -255,7 +270,7 @@ def single_section(s: dict) -> list[str]:
              "the newest 150 episodes; own-episode AUC then uses the final refined classifier). A `_hand` suffix: "
              "the robot painted as the demonstrator in every frame (`--robot-look hand`); `_h5`: 5 critic heads, "
              "pessimism 2; `_no_cem`: CEM off (`--no-cem`); `_bg`: the classifier trained with outlier exposure on "
-             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_acost0`: the defaults before session 14, without the action cost (`--set action_cost=0`); `_acost`: `action_cost=0.2` on the defaults of then (`video`: moved to the plain row when it became a default; `success_acost`: the cost with the success reward, which it broke, so since session 15 the success reward runs without it); `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`, now the default); `_3k`: 3000 episodes; `_motions`: `explore_motions=0.25` (a quarter of the forces stage's exploring episodes act a random key-pose motion); `_nogrip`: no gripper cost (`gripper_cost=0`); `_nm`: the classifier `runs/cls80nm` (the shipped one fine-tuned with near misses, see 'Eight tools'); `_nm32`: the classifier `runs/cls80nm32` (cls80nm fine-tuned again with near misses turned 32-60 degrees, classifier variants table); `_fpen`: `actor_force_penalty=1.0`; `_handlook`: the robot painted as the demonstrator (`--robot-look hand`) on today's defaults (the older `_hand` rows ran the settings of their time); `_handlook_motions`: the same with `explore_motions=0.25`; `_sigmoid`: the reference's reward transform, sigmoid(174 p - 2), instead of the probability (`--reward-transform sigmoid`; session 23); `_img`: the reward is the geometric mean of the builtin and `runs/img_end2/image.pt`, an image (first + last frame) classifier of 20 drop, hold and put tasks at the camera's own resolution (`--classifier builtin runs/img_end2/image.pt`; docs/stage1-findings.md, session 23); `_gs0`: `--goal-stage 0`, the forces act from the first episode (no goal-only first half); `_oracle10`: `--oracle-explore 0.1`, an ablation that uses task knowledge: a tenth of the exploring episodes (warm-up included) act the task's oracle, its motion script as goal + forces, with the goal perturbed by 0.05 of its half range, and the video reward scores them like any other; `_nocost`: neither the action cost nor the gripper cost (`--set gripper_cost=0 action_cost=0`); `_fingers`: the classifier `runs/cls80fingers`, the shipped one fine-tuned for 8 epochs on `data/fingers` (12 new demonstrations per task in which the hand fans its fingers out as it opens; that hand is on the git branch `fingers`, not merged: it changed nothing measured, docs/stage1-findings.md); `_anchor5`, `_anchor1`: `goal_anchor=5`, `=1` (the forces stage's actor and CEM pay 5 (1) x the mean squared distance of the goal, relative to its half range, from the goal stage's final actor's goal: the reference's pull of the goal towards the stage-1 goal); `_ens`: an ensemble reward, the geometric "
+             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_acost0`: the defaults before session 14, without the action cost (`--set action_cost=0`); `_acost`: `action_cost=0.2` on the defaults of then (`video`: moved to the plain row when it became a default; `success_acost`: the cost with the success reward, which it broke, so since session 15 the success reward runs without it); `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`, now the default); `_3k`: 3000 episodes; `_motions`: `explore_motions=0.25` (a quarter of the forces stage's exploring episodes act a random key-pose motion); `_nogrip`: no gripper cost (`gripper_cost=0`); `_nm`: the classifier `runs/cls80nm` (the shipped one fine-tuned with near misses, see 'Eight tools'); `_nm32`: the classifier `runs/cls80nm32` (cls80nm fine-tuned again with near misses turned 32-60 degrees, classifier variants table); `_fpen`: `actor_force_penalty=1.0`; `_handlook`: the robot painted as the demonstrator (`--robot-look hand`) on today's defaults (the older `_hand` rows ran the settings of their time); `_handlook_motions`: the same with `explore_motions=0.25`; `_sigmoid`: the reference's reward transform, sigmoid(174 p - 2), instead of the probability (`--reward-transform sigmoid`; session 23); `_log`: the log transform, 1 + log10(p) / 4 (0 at p = 1e-4), instead of the probability (`--reward-transform log`; session 24); `_img`: the reward is the geometric mean of the builtin and `runs/img_end2/image.pt`, an image (first + last frame) classifier of 20 drop, hold and put tasks at the camera's own resolution (`--classifier builtin runs/img_end2/image.pt`; docs/stage1-findings.md, session 23); `_gs0`: `--goal-stage 0`, the forces act from the first episode (no goal-only first half); `_oracle10`: `--oracle-explore 0.1`, an ablation that uses task knowledge: a tenth of the exploring episodes (warm-up included) act the task's oracle, its motion script as goal + forces, with the goal perturbed by 0.05 of its half range, and the video reward scores them like any other; `_nocost`: neither the action cost nor the gripper cost (`--set gripper_cost=0 action_cost=0`); `_fingers`: the classifier `runs/cls80fingers`, the shipped one fine-tuned for 8 epochs on `data/fingers` (12 new demonstrations per task in which the hand fans its fingers out as it opens; that hand is on the git branch `fingers`, not merged: it changed nothing measured, docs/stage1-findings.md); `_anchor5`, `_anchor1`: `goal_anchor=5`, `=1` (the forces stage's actor and CEM pay 5 (1) x the mean squared distance of the goal, relative to its half range, from the goal stage's final actor's goal: the reference's pull of the goal towards the stage-1 goal); `_ens`: an ensemble reward, the geometric "
              "mean of `runs/cls20`'s and `runs/cls20v2`'s task-class probability (`--classifier A B`); `_cls80`: the classifier of all 80 "
              "tasks (`runs/cls80`, shipped as `--classifier builtin`). Paper: the single-task experts of Table I. "
              "CPU hours: the processor time of the runs and their simulation workers, summed over seeds (†: some "

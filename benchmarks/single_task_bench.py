@@ -100,6 +100,8 @@ def main() -> None:
     ap.add_argument("--reward-transform", choices=["prob", "sigmoid", "log"], default=None,
                     help="the classifier's probability as reward (prob, the default), the reference's "
                          "sigmoid(num_classes p - 2), or log10 p mapped to [0, 1] (use with --tag)")
+    ap.add_argument("--forces-reward-transform", choices=["prob", "sigmoid", "log"], default=None,
+                    help="the transform from the forces stage on (default: --reward-transform's; use with --tag)")
     ap.add_argument("--no-cem", action="store_true", help="CEM off for every kind of this command (use with --tag)")
     ap.add_argument("--cache", default="data/cache78", help="decoded-frame cache of the demos (refined runs)")
     ap.add_argument("--tag", default="", help="suffix of the run directories and result keys")
@@ -135,6 +137,8 @@ def main() -> None:
                 settings["oracle_explore"] = args.oracle_explore
             if args.reward_transform is not None:
                 settings["reward_transform"] = args.reward_transform
+            if args.forces_reward_transform is not None:
+                settings["forces_reward_transform"] = args.forces_reward_transform
             if not args.tag and settings != default_settings(kind):
                 raise SystemExit(f"{kind}: settings other than c2r train single's defaults need a --tag, so "
                                  f"that the row {kind!r} keeps meaning the defaults")
@@ -160,6 +164,7 @@ def main() -> None:
                     goal_stage=settings.get("goal_stage", DEFAULTS.goal_stage),
                     oracle_explore=settings.get("oracle_explore", DEFAULTS.oracle_explore),
                     reward_transform=settings.get("reward_transform"),
+                    forces_reward_transform=settings.get("forces_reward_transform"),
                     workers=args.workers, updates_per_episode=args.updates_per_episode, refine=refine, robot_look=args.robot_look,
                     ddpg=stage1_ddpg_config(args.episodes, reward, **{"warmup_episodes": args.warmup, "seed": seed, **ddpg_set}),
                 )

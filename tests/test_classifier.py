@@ -18,7 +18,9 @@ from concept2robot.rewards.reward import (
     RewardModel,
     SuccessReward,
     VideoClassifierReward,
+    convert_rewards,
     make_reward,
+    transform_probability,
 )
 from concept2robot.rewards.training import (
     CheckpointMismatchError,
@@ -460,6 +462,62 @@ def test_stage1_run_with_an_ensemble_reward(trained, tmp_path, capsys):
     assert len(rewards) == 8 and np.all((rewards >= 0) & (rewards <= 1) | np.isclose(rewards, -0.1))
     assert cli.main(args + ["--refine", "--out", str(tmp_path / "bad")]) == 2
     assert "needs one video or image classifier reward" in capsys.readouterr().err
+
+
+def test_rewards_convert_between_transforms_and_a_saturating_source_is_refused():
+    p = np.array([1.0, 0.5, 0.033, 1e-3, 1e-4, 1e-6])
+    stored = np.append(p, -0.1)  # the last: a failed episode's reward
+    log = convert_rewards(stored, "prob", "log", 174)
+    assert np.allclose(log[:-1], transform_probability(p, "log", 174)) and log[-1] == -0.1
+    back = convert_rewards(log, "log", "prob", 174)
+    assert np.allclose(back[:5], p[:5]) and back[5] == pytest.approx(1e-4)  # below log's floor: the floor
+    assert back[-1] == -0.1
+    sig = convert_rewards(stored, "prob", "sigmoid", 174)
+    assert np.allclose(sig[:-1], 1 / (1 + np.exp(-(174 * p - 2))))
+    assert np.array_equal(convert_rewards(log, "log", "log", 174), log)
+    with pytest.raises(ValueError, match="saturates"):
+        convert_rewards(sig, "sigmoid", "prob", 174)
+    with pytest.raises(ValueError, match="must be one of"):
+        convert_rewards(p, "prob", "exp", 174)
+
+
+def test_forces_stage_transform_converts_the_stored_rewards_at_the_switch(trained, tmp_path, capsys):
+    """--forces-reward-transform log: the goal stage stores p; at the switch every stored reward becomes
+    its log p, the forces stage stores log p, and evaluations score under log p in both stages."""
+    from concept2robot.envs.pool import EpisodePool
+    from concept2robot.learn.replay import ReplayBuffer
+    from concept2robot.learn.single_task import InitialScenes, SingleTaskConfig, evaluate_policy, load_policy
+
+    ckpt, _ = trained
+    run = tmp_path / "run"
+    args = ["train", "single", "--task", "93", "--classifier", str(ckpt), "--forces-reward-transform", "log",
+            "--warmup", "8", "--eval-every", "8", "--eval-episodes", "2", "--workers", "1", "--out", str(run),
+            "--json", "--set", "batch_size=8"]
+    assert cli.main(args + ["--episodes", "8"]) == 0  # switch at 4: the first batch of 8 is all goal stage
+    first = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    cfg = json.loads((run / "config.json").read_text())
+    assert cfg["reward_transform"] == "prob" and cfg["forces_reward_transform"] == "log"
+    goal_rewards = ReplayBuffer.load(run / "replay.npz").rewards
+    assert len(goal_rewards) == 8 and np.all((goal_rewards >= 0) & (goal_rewards <= 1) | np.isclose(goal_rewards, -0.1))
+    learner, saved = load_policy(run, "last")
+    assert saved["state"]["stage"] == "goal"
+    scenes = InitialScenes(93)  # the goal stage's evaluation was scored under log p
+    with EpisodePool(workers=1, render_every=3, goal_only=True) as pool:
+        again = evaluate_policy(learner, 93, 2, pool, scenes, reward_model=VideoClassifierReward(ckpt, transform="log"))
+    scenes.close()
+    assert again["reward_mean"] == pytest.approx(first["curve"][0]["reward_mean"], abs=1e-4)
+    assert cli.main(args + ["--episodes", "16"]) == 0  # resumes: switch at 8
+    capsys.readouterr()
+    rewards = ReplayBuffer.load(run / "replay.npz").rewards
+    assert len(rewards) == 16
+    assert np.allclose(rewards[:8], convert_rewards(goal_rewards, "prob", "log", 174), atol=1e-6)
+    assert not np.allclose(rewards[:8], goal_rewards)  # converted, not kept
+    with pytest.raises(ValueError, match="needs both stages"):
+        SingleTaskConfig(task=93, forces_reward_transform="log", goal_only=True)
+    with pytest.raises(ValueError, match="classifier reward"):
+        SingleTaskConfig(task=93, reward="success", forces_reward_transform="log")
+    with pytest.raises(ValueError, match="cannot be sigmoid"):
+        SingleTaskConfig(task=93, reward_transform="sigmoid", forces_reward_transform="prob")
 
 
 def test_outlier_exposure_makes_background_clips_no_class(tmp_path):

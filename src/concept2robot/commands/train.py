@@ -21,6 +21,9 @@ def register(sub) -> None:
                    help="how several classifiers' task-class probabilities combine (a motion must fool all of them)")
     s.add_argument("--reward-transform", choices=["prob", "sigmoid", "log"], default=None,
                    help="how the class probability becomes the reward (default: prob; log with --refine)")
+    s.add_argument("--forces-reward-transform", choices=["prob", "sigmoid", "log"], default=None,
+                   help="the transform from the forces stage on, stored rewards converted at the switch "
+                        "(default: --reward-transform's)")
     s.add_argument("--refine", action="store_true",
                    help="video reward: fine-tune the classifier on the policy's own episodes as negatives "
                         "of the task's class (VICE-style), alternating with stage 1")
@@ -119,7 +122,7 @@ def single_config(args) -> SingleTaskConfig:
     goal_stage = defaults.goal_stage if args.goal_stage is None else args.goal_stage
     return SingleTaskConfig(
         task=task, reward=args.reward, classifier=classifier_arg(classifier), ensemble_combine=args.ensemble,
-        reward_transform=args.reward_transform,
+        reward_transform=args.reward_transform, forces_reward_transform=args.forces_reward_transform,
         refine=RefineConfig(**refine_set) if args.refine else None, robot_look=args.robot_look,
         episodes=episodes, seed=args.seed, eval_every=eval_every, eval_episodes=eval_episodes,
         checkpoint_every=eval_every, workers=args.workers, use_cem=not args.no_cem, goal_only=args.goal_only,

@@ -180,6 +180,11 @@ class ReplayBuffer:
         """Add one episode (ValueError and no change if it is bad)."""
         self.add_batch(np.asarray(image)[None], [instruction], np.asarray(action)[None], [reward], [success])
 
+    @property
+    def rewards(self) -> np.ndarray:
+        """A copy of every stored reward, in storage-slot order (the order ``set_rewards`` takes)."""
+        return self._rewards[: self._size].copy()
+
     def set_rewards(self, rewards: np.ndarray) -> None:
         """Replace every stored reward (storage-slot order), e.g. after the reward model changed."""
         rewards = np.asarray(rewards, dtype=np.float64).reshape(-1)

@@ -28,6 +28,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -70,6 +71,10 @@ class SingleTaskConfig:
     ensemble_combine: str = "geomean"  # "geomean", "min" or "mean" (only with several classifiers)
     reward_transform: str | None = None  # "prob", "sigmoid" (the reference's sigmoid(174 p - 2)) or "log";
     # None: "log" with refinement (the refined classifier is confident either way), else "prob"
+    forces_reward_transform: str | None = None  # the transform from the forces stage on (None: reward_transform).
+    # At the switch the stored rewards are re-expressed in it (rewards.reward.convert_rewards); evaluations
+    # and checkpoint selection use it throughout, so the two stages' figures compare. Why: p found the
+    # goal on more seeds in the goal stage, log p held the motion steadier in the forces stage (session 24).
     episodes: int = STAGE1_EPISODES
     seed: int = 0
     rollout_batch: int = 8
@@ -107,6 +112,21 @@ class SingleTaskConfig:
             self.ddpg = stage1_ddpg_config(self.episodes, self.reward)
         if self.reward_transform is None:  # resolved here, so the saved config says what was used
             self.reward_transform = "log" if self.refine is not None else "prob"
+        if self.forces_reward_transform is None:
+            self.forces_reward_transform = self.reward_transform
+        if self.forces_reward_transform != self.reward_transform:
+            from ..rewards.reward import REWARD_TRANSFORMS
+
+            if self.forces_reward_transform not in REWARD_TRANSFORMS:
+                raise ValueError(f"forces_reward_transform must be one of {REWARD_TRANSFORMS}, "
+                                 f"got {self.forces_reward_transform!r}")
+            if self.reward not in CLASSIFIER_REWARDS:
+                raise ValueError(f"a forces-stage reward transform needs a classifier reward, not --reward {self.reward}")
+            if self.goal_only or self.goal_stage == 0:
+                raise ValueError("a forces-stage reward transform needs both stages (not --goal-only, --goal-stage > 0)")
+            if self.reward_transform == "sigmoid":
+                raise ValueError("the goal stage's transform cannot be sigmoid when the forces stage's differs: the "
+                                 "sigmoid saturates, so its stored rewards cannot be converted; use prob or log")
         if not (np.isfinite(self.updates_per_episode) and self.updates_per_episode > 0):
             raise ValueError(f"updates_per_episode must be a finite number > 0, got {self.updates_per_episode}")
         if not 0.0 <= self.goal_stage <= 1.0:  # also rejects NaN
@@ -131,6 +151,19 @@ class SingleTaskConfig:
         d["ddpg"] = DDPGConfig.from_dict(d.get("ddpg", {}))
         d["refine"] = RefineConfig.from_dict(d["refine"]) if d.get("refine") else None
         return cls(**d)
+
+
+@contextmanager
+def scoring_under(reward_model, transform: str):
+    """The reward model scores under ``transform`` inside the block, and under its own again after."""
+    if reward_model is None or not hasattr(reward_model, "transform"):
+        yield reward_model
+        return
+    saved, reward_model.transform = reward_model.transform, transform
+    try:
+        yield reward_model
+    finally:
+        reward_model.transform = saved
 
 
 def train_seed(run_seed: int, episode: int) -> int:
@@ -295,6 +328,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
 
     torch.set_num_threads(max(1, cfg.torch_threads))
     reward_model = make_reward_model(cfg)
+    stage_transform = {"goal": cfg.reward_transform, "forces": cfg.forces_reward_transform}
     switch_at = cfg.episodes * cfg.goal_stage if not cfg.goal_only else float("inf")
     replay = ReplayBuffer(capacity=cfg.ddpg.replay_capacity, max_bytes=cfg.replay_max_bytes,
                           action_dim=7 + 7 * cfg.ddpg.steps, instructions=[spec.template])
@@ -327,6 +361,8 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
         print(f"resuming {out} at episode {state['episode']} ({state['stage']} stage)")
     else:
         learner = build_learner(cfg, state["stage"])
+    if reward_model is not None and hasattr(reward_model, "transform"):
+        reward_model.transform = stage_transform[state["stage"]]
     update_rng = np.random.default_rng([cfg.seed, state["episode"], 5])
     tb = SummaryWriter(str(out / "tb"))
     scenes = InitialScenes(cfg.task, cfg.robot_look)
@@ -362,6 +398,12 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                     forces.set_goal_anchor(learner.actor.state_dict())
                 forces.episodes, forces.critic_steps = learner.episodes, learner.critic_steps
                 learner, state["stage"] = forces, "forces"
+                if stage_transform["forces"] != stage_transform["goal"]:
+                    from ..rewards.reward import convert_rewards
+
+                    replay.set_rewards(convert_rewards(replay.rewards, stage_transform["goal"],
+                                                       stage_transform["forces"], reward_model.num_classes))
+                    reward_model.transform = stage_transform["forces"]
             n = min(cfg.rollout_batch, cfg.episodes - state["episode"])
             seeds = [train_seed(cfg.seed, state["episode"] + i) for i in range(n)]
             images = scenes.images(seeds)
@@ -403,11 +445,12 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                 for k, v in last_losses.items():
                     tb.add_scalar(f"loss/{k}", v, ep)
             if ep % cfg.eval_every < n or ep >= cfg.episodes:
-                ev = evaluate_policy(learner, cfg.task, cfg.eval_episodes, pool, scenes, cfg.use_cem, reward_model)
-                if cfg.select_episodes:
-                    val = evaluate_policy(learner, cfg.task, cfg.select_episodes, pool, scenes, cfg.use_cem,
-                                          reward_model, seed_base=VALIDATION_SEED_BASE)
-                    ev["validation_reward"] = val["reward_mean"]
+                with scoring_under(reward_model, stage_transform["forces"]):  # one scale over both stages
+                    ev = evaluate_policy(learner, cfg.task, cfg.eval_episodes, pool, scenes, cfg.use_cem, reward_model)
+                    if cfg.select_episodes:
+                        val = evaluate_policy(learner, cfg.task, cfg.select_episodes, pool, scenes, cfg.use_cem,
+                                              reward_model, seed_base=VALIDATION_SEED_BASE)
+                        ev["validation_reward"] = val["reward_mean"]
                 # over every leg of a resumed run (the work after the last checkpoint of an interrupted
                 # leg is redone, and counted once)
                 add_time(pool)

@@ -40,6 +40,7 @@ __all__ = [
     "make_reward",
     "REWARD_KINDS",
     "REWARD_TRANSFORMS",
+    "convert_rewards",
 ]
 
 FAILED_REWARD = -0.1
@@ -55,6 +56,27 @@ def transform_probability(p: np.ndarray, transform: str, num_classes: int) -> np
     if transform == "log":
         return 1.0 + np.log10(np.maximum(p, 1e-4)) / 4.0
     return 1.0 / (1.0 + np.exp(-(num_classes * p - 2.0)))
+
+
+def convert_rewards(rewards: np.ndarray, source: str, target: str, num_classes: int) -> np.ndarray:
+    """Rewards under transform ``source`` -> the same episodes' rewards under ``target``.
+
+    Why: a run may change its transform part-way (``forces_reward_transform``); its stored rewards are
+    then re-expressed rather than rescored, since the buffer keeps no videos. A failed episode's reward
+    (negative) is kept. "prob" and "log" invert exactly (log's floor p = 1e-4 stays the floor); the
+    sigmoid saturates (1.0 from p = 0.2 on in float32), so it cannot be a source.
+    """
+    for name, t in (("source", source), ("target", target)):
+        if t not in REWARD_TRANSFORMS:
+            raise ValueError(f"{name} transform must be one of {REWARD_TRANSFORMS}, got {t!r}")
+    r = np.asarray(rewards, dtype=np.float64)
+    if source == target:
+        return r.copy()
+    if source == "sigmoid":
+        raise ValueError("rewards under the sigmoid transform cannot be converted: it saturates, so p is lost; "
+                         "start from prob or log")
+    p = r if source == "prob" else 10.0 ** (4.0 * (r - 1.0))
+    return np.where(r < 0, r, transform_probability(np.clip(p, 0.0, 1.0), target, num_classes))
 
 
 def score_unless_failed(records: Sequence[EpisodeRecord], score_videos: Callable, failed_reward: float) -> np.ndarray:

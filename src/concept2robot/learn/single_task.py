@@ -22,6 +22,10 @@ With ``refine`` set (video reward only), every ``refine.every`` episodes the cla
 fine-tuned with the newest stored episodes as negatives of the task's class (VICE-style, see
 ``rewards.robot_negatives``) and every stored reward is rescored, so the reward keeps up with
 what the policy does and the critic never fits stale rewards.
+
+With ``forces_reward_transform`` set apart from ``reward_transform``, the forces stage scores on
+its own transform: at the switch the stored rewards are converted to it, and every evaluation (so
+the choice of ``selected.pt``) scores on it from the start, one scale over the whole run.
 """
 from __future__ import annotations
 

@@ -4,8 +4,8 @@ Reads benchmarks/results/single_task.json (written by single_task_bench.py) and 
 Table I tasks, one panel with a line per row (mean over its seeds, each seed faint) and the paper's
 single-task expert as a dashed level. Rows: the defaults' ``video``, ``goal_only`` and ``success`` (the
 earlier defaults' row where today's has no seed yet, as in the README's headline table) and the video
-reward without the action cost (``video_acost0``), so the effect of the default change stays visible,
-and ``video_plog`` (p in the goal stage, log p in the forces stage; session 25).
+reward without the action cost (``video_acost0``) and ``video_p`` (p in both stages, the defaults before
+session 26, when the forces stage moved to log p), so the effect of each default change stays visible.
 Writes benchmarks/results/single_task_curves.png.
 
     python benchmarks/plot_learning_curves.py
@@ -20,8 +20,8 @@ import numpy as np
 
 from update_readme import EARLIER_DEFAULTS, PAPER_SINGLE_TASK, RESULTS, headline_entry
 
-ROWS = {"video": "video (defaults)", "video" + EARLIER_DEFAULTS: "video, no action cost",
-        "video_plog": "video, log p in the forces stage", "goal_only": "goal-only (H1)",
+ROWS = {"video": "video (defaults: p, then log p with forces)", "video" + EARLIER_DEFAULTS: "video, no action cost",
+        "video_p": "video, p in both stages", "goal_only": "goal-only (H1)",
         "success": "success predicate (H3)"}
 COLOURS = dict(zip(ROWS, ("C0", "C7", "C3", "C2", "C1")))
 

@@ -55,12 +55,25 @@ def own_episode_fidelity(run_dir: Path) -> dict:
             "reward_mean_failure": round(float(r[~ok].mean()), 3) if n_neg else None}
 
 
+def reward_of(kind: str) -> str:
+    """The reward a row kind learns from: the ablation kinds all use the video reward."""
+    return "video" if kind in ("goal_only", "no_cem", "refined") else kind
+
+
+def forces_setting(cfg: SingleTaskConfig) -> dict:
+    """{"forces_reward_transform": t} when the forces stage scores on another transform than the goal
+    stage, else {}: rows from before that existed (one transform throughout) keep their settings."""
+    differs = cfg.forces_reward_transform != cfg.reward_transform
+    return {"forces_reward_transform": cfg.forces_reward_transform} if differs else {}
+
+
 def default_settings(kind: str) -> dict:
     """The settings of a row keyed by its kind alone: what `c2r train single` does by default."""
+    defaults = SingleTaskConfig(reward=reward_of(kind), goal_only=kind == "goal_only")
     return {"episodes": STAGE1_EPISODES, "warmup": DEFAULTS.ddpg.warmup_episodes,
             "updates_per_episode": DEFAULTS.updates_per_episode, "eval_every": DEFAULTS.eval_every,
             "eval_episodes": DEFAULTS.eval_episodes, "robot_look": DEFAULTS.robot_look, "use_cem": kind != "no_cem",
-            "classifier": None if kind == "success" else ["builtin"], "set": {}}
+            "classifier": None if kind == "success" else ["builtin"], "set": {}, **forces_setting(defaults)}
 
 
 def run_cpu_seconds(summary: dict, leg_wall_seconds: float) -> tuple[float, str]:
@@ -124,7 +137,7 @@ def main() -> None:
     suffix = f"_{args.tag}" if args.tag else ""
     for task in args.tasks:
         for kind in args.rewards:
-            reward = "video" if kind in ("goal_only", "no_cem", "refined") else kind
+            reward = reward_of(kind)
             refine = RefineConfig(**{"cache_dir": args.cache, **refine_set}) if kind == "refined" else None
             key = kind + suffix
             settings = {"episodes": args.episodes, "warmup": args.warmup, "updates_per_episode": args.updates_per_episode,
@@ -137,8 +150,10 @@ def main() -> None:
                 settings["oracle_explore"] = args.oracle_explore
             if args.reward_transform is not None:
                 settings["reward_transform"] = args.reward_transform
-            if args.forces_reward_transform is not None:
-                settings["forces_reward_transform"] = args.forces_reward_transform
+            settings |= forces_setting(SingleTaskConfig(  # the forces stage's transform as the run resolves it
+                task=task, reward=reward, goal_only=kind == "goal_only", refine=refine,
+                goal_stage=settings.get("goal_stage", DEFAULTS.goal_stage),
+                reward_transform=args.reward_transform, forces_reward_transform=args.forces_reward_transform))
             if not args.tag and settings != default_settings(kind):
                 raise SystemExit(f"{kind}: settings other than c2r train single's defaults need a --tag, so "
                                  f"that the row {kind!r} keeps meaning the defaults")
@@ -164,7 +179,7 @@ def main() -> None:
                     goal_stage=settings.get("goal_stage", DEFAULTS.goal_stage),
                     oracle_explore=settings.get("oracle_explore", DEFAULTS.oracle_explore),
                     reward_transform=settings.get("reward_transform"),
-                    forces_reward_transform=settings.get("forces_reward_transform"),
+                    forces_reward_transform=args.forces_reward_transform,
                     workers=args.workers, updates_per_episode=args.updates_per_episode, refine=refine, robot_look=args.robot_look,
                     ddpg=stage1_ddpg_config(args.episodes, reward, **{"warmup_episodes": args.warmup, "seed": seed, **ddpg_set}),
                 )

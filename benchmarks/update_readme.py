@@ -184,14 +184,16 @@ def headline_section(s: dict) -> list[str]:
     lines = ["What `c2r train single --task T [--goal-only | --reward success] --seed S` gives with its defaults "
              "(the shipped 80-task classifier `builtin` and the paper's robot look, 1000 episodes, 2 learner "
              "updates per episode, gripper cost 0.1, action cost 0.2 with the classifier rewards (`video`, `goal_only`; none with `success`), CEM in training and test; `video` learns goal-only for the "
-             "first 500 episodes, then goal and forces): final success on 20 held-out scenes by the task's own "
+             "first 500 episodes, rewarded by the task class's probability p, then goal and forces, rewarded by 1 + log10(p) / 4): final success on 20 held-out scenes by the task's own "
              "predicate, per seed, and in brackets the mean by the reference implementation's looser predicate. "
              "Rows `video`, `goal_only` and `success` of the all-runs table in `benchmarks/RESULTS.md`; CPU hours per run in the last column "
              "(processor time of the run and its workers; †: some seeds' figure is their wall time x 2 cores, "
              "an upper bound kept before session 11). "
-             "The `video` seeds ran as `--set action_cost=0.2 --tag acost`, which is the defaults (seeds 0-2 before the "
-             "cost became one; seed 3 so that its run directories are `{task}_video_acost_s3` like theirs, where "
-             "`{task}_video_s3` holds runs of the earlier defaults), and their rows were merged into `video`. " + (EARLIER_NOTE if earlier else "") +
+             "Since session 26 the forces stage scores on log p (the goal stage on p; the stored rewards are "
+             "converted at the switch). The `video` seeds ran as `--forces-reward-transform log --tag plog`, which is "
+             "today's defaults (run directories `{task}_video_plog_s{seed}`), and their row was moved to `video`; the "
+             "earlier default, p in both stages, is the row `video_p` (it ran as `--set action_cost=0.2 --tag acost`, "
+             "directories `{task}_video_acost_s{seed}`), and `no_cem_p` is its CEM-off ablation. " + (EARLIER_NOTE if earlier else "") +
              "Some earlier seeds used `runs/cls80/compact.pt`, the full-precision "
              "original of `builtin` (rewards differ by < 1e-3; `classifier_per_seed` in the JSON), and their "
              "commands in RESULTS.md still spell those defaults out (`--set gripper_cost=0.1 --updates-per-episode 2.0 "
@@ -222,23 +224,28 @@ def headline_section(s: dict) -> list[str]:
     lines.append(f"| mean | {fmt(sum(PAPER_SINGLE_TASK.values()) / len(PAPER_SINGLE_TASK), 3)} over 8 | "
                  + " | ".join(mean_cells) + " | |")
     if (RESULTS / "single_task_curves.png").exists():
-        lines += ["", "Learning curves of these rows (and `video_acost0`, the video reward without the action cost): "
+        lines += ["", "Learning curves of these rows (and `video_p`, p in both stages, the defaults before session 26, and `video_acost0`, the video reward without the action cost): "
                       "success on the 20 held-out scenes at each evaluation, mean over seeds (bold) and per seed "
                       "(faint); `python benchmarks/plot_learning_curves.py`.", "",
                   "![Stage-1 learning curves](benchmarks/results/single_task_curves.png)"]
     return lines + [""]
 
 
-# The settings set against the `video` row seed by seed (benchmarks/compare_rows.py): the hypotheses and
-# the ablations a reader asks about first. Rows with fewer common seeds are left to the script.
-PAIRED_AGAINST_VIDEO = ("no_cem", "goal_only", "video_anchor5", "video_anchor1", "video_handlook", "video_fingers", "video_gs0", "video_oracle10", "video_sigmoid", "video_log", "video_plog")
+# The settings set seed by seed against the defaults (benchmarks/compare_rows.py): the hypotheses and
+# the ablations a reader asks about first, each as (base, row). The ablations with forces ran before
+# session 26, when the forces stage scored on p like the goal stage: they pair against `video_p`, that
+# default's row; `goal_only` has no forces stage and pairs against today's `video`. Rows with fewer
+# common seeds are left to the script.
+PAIRED_ROWS = (("video_p", "video"), ("video_p", "no_cem_p"), ("video", "goal_only"),
+               *(("video_p", row) for row in ("video_anchor5", "video_anchor1", "video_handlook", "video_fingers",
+                                              "video_gs0", "video_oracle10", "video_sigmoid", "video_log")))
 
 
 def paired_lines(s: dict, metrics: tuple[str, ...] = ("success",)) -> list[str]:
     lines = []
-    for other in PAIRED_AGAINST_VIDEO:
+    for base, other in PAIRED_ROWS:
         for metric in metrics:
-            c = paired_comparison(s, "video", other, metric)
+            c = paired_comparison(s, base, other, metric)
             if c["summary"]["pairs"]:
                 lines.append("- " + summary_text(c) + ".")
     return lines
@@ -246,8 +253,9 @@ def paired_lines(s: dict, metrics: tuple[str, ...] = ("success",)) -> list[str]:
 
 def single_headline_section(s: dict) -> list[str]:
     paired = paired_lines(s)
-    paired_text = (["Seed by seed against `video` (the same task and seed under both settings; "
-                    "`python benchmarks/compare_rows.py video ROW`):", ""] + paired + [""]) if paired else []
+    paired_text = (["Seed by seed against the defaults (the same task and seed under both settings; "
+                    "`python benchmarks/compare_rows.py BASE ROW`). The ablations with forces ran before session 26 "
+                    "and pair against `video_p`, the defaults of then (p in both stages):", ""] + paired + [""]) if paired else []
     return ["### Stage 1: single-task learning", ""] + headline_section(s) + paired_text + [
         "Every stage-1 run (the ablations and earlier settings too), with its command, and the probes of "
         "what limits each task: [benchmarks/RESULTS.md](benchmarks/RESULTS.md#stage-1-every-run). What the "
@@ -260,7 +268,7 @@ def single_section(s: dict) -> list[str]:
     lines = ["All runs. Success rate of the deterministic policy (actor + CEM) on 20 held-out scenes at the end of training "
              "(mean over seeds; per seed in brackets), by the task's success predicate. `video` learns from the "
              "classifier's score only, `success` from the predicate (H3), `goal_only` is the video reward without "
-             "forces (H1), `no_cem` the video reward with CEM off. A row named by its reward alone (`video`, "
+             "forces (H1), `no_cem_p` the video reward with CEM off (on p in both stages, see `_p`). A row named by its reward alone (`video`, "
              "`goal_only`, `success`) ran `c2r train single`'s defaults (above). Every row with a suffix is an "
              "earlier setting or an ablation and, unless its suffix says otherwise, ran 0.5 learner updates per "
              "episode, no gripper cost and the 20-task classifier `runs/cls20` (`_cls20v2` on 93 and 94, whose "
@@ -270,7 +278,7 @@ def single_section(s: dict) -> list[str]:
              "the newest 150 episodes; own-episode AUC then uses the final refined classifier). A `_hand` suffix: "
              "the robot painted as the demonstrator in every frame (`--robot-look hand`); `_h5`: 5 critic heads, "
              "pessimism 2; `_no_cem`: CEM off (`--no-cem`); `_bg`: the classifier trained with outlier exposure on "
-             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_acost0`: the defaults before session 14, without the action cost (`--set action_cost=0`); `_acost`: `action_cost=0.2` on the defaults of then (`video`: moved to the plain row when it became a default; `success_acost`: the cost with the success reward, which it broke, so since session 15 the success reward runs without it); `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`, now the default); `_3k`: 3000 episodes; `_motions`: `explore_motions=0.25` (a quarter of the forces stage's exploring episodes act a random key-pose motion); `_nogrip`: no gripper cost (`gripper_cost=0`); `_nm`: the classifier `runs/cls80nm` (the shipped one fine-tuned with near misses, see 'Eight tools'); `_nm32`: the classifier `runs/cls80nm32` (cls80nm fine-tuned again with near misses turned 32-60 degrees, classifier variants table); `_fpen`: `actor_force_penalty=1.0`; `_handlook`: the robot painted as the demonstrator (`--robot-look hand`) on today's defaults (the older `_hand` rows ran the settings of their time); `_handlook_motions`: the same with `explore_motions=0.25`; `_sigmoid`: the reference's reward transform, sigmoid(174 p - 2), instead of the probability (`--reward-transform sigmoid`; session 23); `_log`: the log transform, 1 + log10(p) / 4 (0 at p = 1e-4), instead of the probability (`--reward-transform log`; session 24); `_plog`: the probability in the goal stage and its log from the forces stage on, the stored rewards converted at the switch (`--forces-reward-transform log`; session 25); `_img`: the reward is the geometric mean of the builtin and `runs/img_end2/image.pt`, an image (first + last frame) classifier of 20 drop, hold and put tasks at the camera's own resolution (`--classifier builtin runs/img_end2/image.pt`; docs/stage1-findings.md, session 23); `_gs0`: `--goal-stage 0`, the forces act from the first episode (no goal-only first half); `_oracle10`: `--oracle-explore 0.1`, an ablation that uses task knowledge: a tenth of the exploring episodes (warm-up included) act the task's oracle, its motion script as goal + forces, with the goal perturbed by 0.05 of its half range, and the video reward scores them like any other; `_nocost`: neither the action cost nor the gripper cost (`--set gripper_cost=0 action_cost=0`); `_fingers`: the classifier `runs/cls80fingers`, the shipped one fine-tuned for 8 epochs on `data/fingers` (12 new demonstrations per task in which the hand fans its fingers out as it opens; that hand is on the git branch `fingers`, not merged: it changed nothing measured, docs/stage1-findings.md); `_anchor5`, `_anchor1`: `goal_anchor=5`, `=1` (the forces stage's actor and CEM pay 5 (1) x the mean squared distance of the goal, relative to its half range, from the goal stage's final actor's goal: the reference's pull of the goal towards the stage-1 goal); `_ens`: an ensemble reward, the geometric "
+             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_acost0`: the defaults before session 14, without the action cost (`--set action_cost=0`); `_acost`: `action_cost=0.2` on the defaults of then (`video`: moved to the plain row when it became a default; `success_acost`: the cost with the success reward, which it broke, so since session 15 the success reward runs without it); `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`, now the default); `_3k`: 3000 episodes; `_motions`: `explore_motions=0.25` (a quarter of the forces stage's exploring episodes act a random key-pose motion); `_nogrip`: no gripper cost (`gripper_cost=0`); `_nm`: the classifier `runs/cls80nm` (the shipped one fine-tuned with near misses, see 'Eight tools'); `_nm32`: the classifier `runs/cls80nm32` (cls80nm fine-tuned again with near misses turned 32-60 degrees, classifier variants table); `_fpen`: `actor_force_penalty=1.0`; `_handlook`: the robot painted as the demonstrator (`--robot-look hand`) on today's defaults (the older `_hand` rows ran the settings of their time); `_handlook_motions`: the same with `explore_motions=0.25`; `_sigmoid`: the reference's reward transform, sigmoid(174 p - 2), instead of the probability (`--reward-transform sigmoid`; session 23); `_log`: the log transform, 1 + log10(p) / 4 (0 at p = 1e-4), instead of the probability (`--reward-transform log`; session 24); `_plog`: the probability in the goal stage and its log from the forces stage on, the stored rewards converted at the switch (`--forces-reward-transform log`; session 25; the default since session 26, when the row moved to `video`); `_p`: the defaults before session 26, the probability p in both stages (`--forces-reward-transform prob`; `video_p` is the old `video` row, `no_cem_p` the old `no_cem`); every row with forces and the video reward from before session 26 ran p in both stages unless its suffix says otherwise (`_log`, `_sigmoid`); `_img`: the reward is the geometric mean of the builtin and `runs/img_end2/image.pt`, an image (first + last frame) classifier of 20 drop, hold and put tasks at the camera's own resolution (`--classifier builtin runs/img_end2/image.pt`; docs/stage1-findings.md, session 23); `_gs0`: `--goal-stage 0`, the forces act from the first episode (no goal-only first half); `_oracle10`: `--oracle-explore 0.1`, an ablation that uses task knowledge: a tenth of the exploring episodes (warm-up included) act the task's oracle, its motion script as goal + forces, with the goal perturbed by 0.05 of its half range, and the video reward scores them like any other; `_nocost`: neither the action cost nor the gripper cost (`--set gripper_cost=0 action_cost=0`); `_fingers`: the classifier `runs/cls80fingers`, the shipped one fine-tuned for 8 epochs on `data/fingers` (12 new demonstrations per task in which the hand fans its fingers out as it opens; that hand is on the git branch `fingers`, not merged: it changed nothing measured, docs/stage1-findings.md); `_anchor5`, `_anchor1`: `goal_anchor=5`, `=1` (the forces stage's actor and CEM pay 5 (1) x the mean squared distance of the goal, relative to its half range, from the goal stage's final actor's goal: the reference's pull of the goal towards the stage-1 goal); `_ens`: an ensemble reward, the geometric "
              "mean of `runs/cls20`'s and `runs/cls20v2`'s task-class probability (`--classifier A B`); `_cls80`: the classifier of all 80 "
              "tasks (`runs/cls80`, shipped as `--classifier builtin`). Paper: the single-task experts of Table I. "
              "CPU hours: the processor time of the runs and their simulation workers, summed over seeds (†: some "
@@ -327,7 +335,7 @@ def single_section(s: dict) -> list[str]:
             lines.append(f"- `{k}`: {fmt(sum(own) / len(own))} / {ref_text}{sel_text}")
     paired = paired_lines(s, ("success", "reference", "selected"))
     if paired:
-        lines += ["", "Paired with `video` seed by seed (`python benchmarks/compare_rows.py video ROW [--metric "
+        lines += ["", "Paired seed by seed (`python benchmarks/compare_rows.py BASE ROW [--metric "
                       "success|reference|selected]`; success: our predicate, reference: the reference "
                       "implementation's, selected: the checkpoint the validation reward chose):", ""] + paired
     if video:

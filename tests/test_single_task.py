@@ -224,3 +224,46 @@ def test_oracle_exploration_reaches_the_replay_buffer(tmp_path, capsys):
     replay = ReplayBuffer.load(run / "replay.npz")
     stored = replay.all()
     assert len(replay) == 8 and stored.successes.mean() >= 0.75  # the oracle succeeds; random warm-up would not
+
+
+def test_forces_stage_scores_on_log_p_by_default_and_older_configs_keep_one_transform():
+    """The default is p in the goal stage and log p in the forces stage (session 26); any given
+    transform, a run without two stages, a refined or a success reward keep one transform, and a
+    config saved before the forces transform existed resumes with the one it ran."""
+    from concept2robot.rewards.robot_negatives import RefineConfig
+
+    def pair(**kw):
+        cfg = SingleTaskConfig(task=93, **kw)
+        return cfg.reward_transform, cfg.forces_reward_transform
+
+    assert pair() == ("prob", "log")
+    assert pair(reward="image") == ("prob", "log")
+    assert pair(forces_reward_transform="prob") == ("prob", "prob")  # the earlier default
+    assert pair(reward_transform="prob") == ("prob", "prob")
+    assert pair(reward_transform="log") == ("log", "log")
+    assert pair(reward_transform="sigmoid") == ("sigmoid", "sigmoid")
+    assert pair(goal_only=True) == ("prob", "prob")
+    assert pair(goal_stage=0.0) == ("prob", "prob") and pair(goal_stage=1.0) == ("prob", "prob")
+    assert pair(reward="success") == ("prob", "prob")
+    assert pair(refine=RefineConfig()) == ("log", "log")
+    saved = SingleTaskConfig(task=93, forces_reward_transform="prob").to_dict()
+    del saved["forces_reward_transform"]  # as written before session 25
+    assert SingleTaskConfig.from_dict(saved).forces_reward_transform == "prob"
+    assert SingleTaskConfig.from_dict(SingleTaskConfig(task=93).to_dict()).forces_reward_transform == "log"
+
+
+def test_benchmark_rows_record_the_forces_transform_they_ran():
+    """single_task_bench's plain `video` row means today's defaults (log p with forces), and a row
+    whose stages share one transform keeps the settings it had before the key existed."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    from single_task_bench import default_settings, forces_setting
+
+    assert default_settings("video")["forces_reward_transform"] == "log"
+    assert default_settings("no_cem")["forces_reward_transform"] == "log"
+    assert "forces_reward_transform" not in default_settings("goal_only")
+    assert "forces_reward_transform" not in default_settings("success")
+    assert forces_setting(SingleTaskConfig(task=93, forces_reward_transform="prob")) == {}
+    assert forces_setting(SingleTaskConfig(task=93, reward_transform="log")) == {}

@@ -23,7 +23,8 @@ def register(sub) -> None:
                    help="how the class probability becomes the reward (default: prob; log with --refine)")
     s.add_argument("--forces-reward-transform", choices=["prob", "sigmoid", "log"], default=None,
                    help="the transform from the forces stage on, stored rewards converted at the switch "
-                        "(default: --reward-transform's)")
+                        "(default: log after a goal stage on prob, when --reward-transform is not given; "
+                        "else --reward-transform's; prob keeps p in both stages, the default before session 26)")
     s.add_argument("--refine", action="store_true",
                    help="video reward: fine-tune the classifier on the policy's own episodes as negatives "
                         "of the task's class (VICE-style), alternating with stage 1")

@@ -23,9 +23,10 @@ fine-tuned with the newest stored episodes as negatives of the task's class (VIC
 ``rewards.robot_negatives``) and every stored reward is rescored, so the reward keeps up with
 what the policy does and the critic never fits stale rewards.
 
-With ``forces_reward_transform`` set apart from ``reward_transform``, the forces stage scores on
-its own transform: at the switch the stored rewards are converted to it, and every evaluation (so
-the choice of ``selected.pt``) scores on it from the start, one scale over the whole run.
+With ``forces_reward_transform`` apart from ``reward_transform`` (by default, for a classifier
+reward: p in the goal stage, log p in the forces stage), the forces stage scores on its own
+transform: at the switch the stored rewards are converted to it, and every evaluation (so the
+choice of ``selected.pt``) scores on it from the start, one scale over the whole run.
 """
 from __future__ import annotations
 
@@ -75,7 +76,10 @@ class SingleTaskConfig:
     ensemble_combine: str = "geomean"  # "geomean", "min" or "mean" (only with several classifiers)
     reward_transform: str | None = None  # "prob", "sigmoid" (the reference's sigmoid(174 p - 2)) or "log";
     # None: "log" with refinement (the refined classifier is confident either way), else "prob"
-    forces_reward_transform: str | None = None  # the transform from the forces stage on (None: reward_transform).
+    forces_reward_transform: str | None = None  # the transform from the forces stage on. None: "log" when
+    # reward_transform is None too, the reward a classifier, not refined, and both stages run (the default
+    # since session 26: p then log p, 0.65 / 0.69 against p's 0.53 / 0.67 over 32 paired runs); else
+    # reward_transform's.
     # At the switch the stored rewards are re-expressed in it (rewards.reward.convert_rewards); evaluations
     # and checkpoint selection use it throughout, so the two stages' figures compare. Why: p found the
     # goal on more seeds in the goal stage, log p held the motion steadier in the forces stage (session 24).
@@ -114,10 +118,10 @@ class SingleTaskConfig:
     def __post_init__(self) -> None:
         if self.ddpg is None:
             self.ddpg = stage1_ddpg_config(self.episodes, self.reward)
-        if self.reward_transform is None:  # resolved here, so the saved config says what was used
-            self.reward_transform = "log" if self.refine is not None else "prob"
-        if self.forces_reward_transform is None:
-            self.forces_reward_transform = self.reward_transform
+        if self.forces_reward_transform is None:  # resolved here, so the saved config says what was used
+            self.forces_reward_transform = default_forces_transform(self)
+        if self.reward_transform is None:
+            self.reward_transform = default_goal_transform(self.refine)
         if self.forces_reward_transform != self.reward_transform:
             from ..rewards.reward import REWARD_TRANSFORMS
 
@@ -152,22 +156,47 @@ class SingleTaskConfig:
     @classmethod
     def from_dict(cls, d: dict) -> "SingleTaskConfig":
         d = dict(d)
+        if "forces_reward_transform" not in d:  # saved before session 25: one transform in both stages
+            d["forces_reward_transform"] = d.get("reward_transform") or default_goal_transform(d.get("refine"))
         d["ddpg"] = DDPGConfig.from_dict(d.get("ddpg", {}))
         d["refine"] = RefineConfig.from_dict(d["refine"]) if d.get("refine") else None
         return cls(**d)
 
 
+def default_goal_transform(refine) -> str:
+    """The goal stage's transform when none is given: log with refinement (the refined classifier is
+    confident either way), else p."""
+    return "log" if refine else "prob"
+
+
+def default_forces_transform(cfg: SingleTaskConfig) -> str:
+    """The forces stage's transform when none is given: log p after a goal stage on p (session 25's rule:
+    +0.12 by our predicates and +0.02 by the reference's over 32 paired seeds, docs/stage1-findings.md);
+    otherwise the goal stage's own."""
+    two_stages = not cfg.goal_only and 0.0 < cfg.goal_stage < 1.0
+    if cfg.reward_transform is None and cfg.reward in CLASSIFIER_REWARDS and cfg.refine is None and two_stages:
+        return "log"
+    return cfg.reward_transform if cfg.reward_transform is not None else default_goal_transform(cfg.refine)
+
+
+def set_scoring(reward_model, transform: str) -> str | None:
+    """Makes a classifier reward score under ``transform``; returns the one it had (None for a reward
+    without a transform, such as the success predicate, which is left alone)."""
+    if reward_model is None or not hasattr(reward_model, "transform"):
+        return None
+    saved, reward_model.transform = reward_model.transform, transform
+    return saved
+
+
 @contextmanager
 def scoring_under(reward_model, transform: str):
     """The reward model scores under ``transform`` inside the block, and under its own again after."""
-    if reward_model is None or not hasattr(reward_model, "transform"):
-        yield reward_model
-        return
-    saved, reward_model.transform = reward_model.transform, transform
+    saved = set_scoring(reward_model, transform)
     try:
         yield reward_model
     finally:
-        reward_model.transform = saved
+        if saved is not None:
+            set_scoring(reward_model, saved)
 
 
 def train_seed(run_seed: int, episode: int) -> int:
@@ -365,8 +394,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
         print(f"resuming {out} at episode {state['episode']} ({state['stage']} stage)")
     else:
         learner = build_learner(cfg, state["stage"])
-    if reward_model is not None and hasattr(reward_model, "transform"):
-        reward_model.transform = stage_transform[state["stage"]]
+    set_scoring(reward_model, stage_transform[state["stage"]])
     update_rng = np.random.default_rng([cfg.seed, state["episode"], 5])
     tb = SummaryWriter(str(out / "tb"))
     scenes = InitialScenes(cfg.task, cfg.robot_look)
@@ -407,7 +435,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
 
                     replay.set_rewards(convert_rewards(replay.rewards, stage_transform["goal"],
                                                        stage_transform["forces"], reward_model.num_classes))
-                    reward_model.transform = stage_transform["forces"]
+                    set_scoring(reward_model, stage_transform["forces"])
             n = min(cfg.rollout_batch, cfg.episodes - state["episode"])
             seeds = [train_seed(cfg.seed, state["episode"] + i) for i in range(n)]
             images = scenes.images(seeds)

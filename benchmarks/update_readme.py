@@ -547,14 +547,16 @@ def transform_section(f: dict) -> list[str]:
     return lines + [""]
 
 
-CEM_VARIANTS = {"64/6/0.1/best": "CEM (default)", "64/6/0.1/mean": "CEM, elite mean", "256/10/0.3/best": "CEM, wide"}
+CEM_VARIANTS = {"64/6/0.1/best": "CEM (default)", "64/6/0.1/mean": "CEM, elite mean", "256/10/0.3/best": "CEM, wide",
+                "256/12/0.4/best": "CEM, wider", "256/12/0.4/best/k0": "CEM, wider, on the heads' mean"}
 
 
 def cem_section(f: dict) -> list[str]:
     """cem_probe.json: one checkpoint acting with the actor alone and with actor + CEM, scene by scene."""
     def variant(r: dict) -> str:
         c = r["cem"]
-        return f"{c['samples']}/{c['elites']}/{c['init_sigma']}/{c.get('pick', 'best')}"
+        k = f"/k{c['pessimism']:g}" if c.get("pessimism") not in (None, 1.0) else ""  # not the default
+        return f"{c['samples']}/{c['elites']}/{c['init_sigma']}/{c.get('pick', 'best')}{k}"
 
     by_run: dict[str, dict[str, dict]] = {}
     for r in f.values():
@@ -566,14 +568,18 @@ def cem_section(f: dict) -> list[str]:
              "Each run's final checkpoint acts on the 20 held-out test scenes with the actor's action alone and with "
              "actor + CEM on the critic (the paper's test-time rule; CEM as samples/elites/initial sigma/pick: the "
              "default 64/6/0.1, `best` returning the top-scoring candidate; `elite mean` the final elite mean; "
-             "`wide` 256/10/0.3). Each CEM cell: success, then in brackets the reward the run learnt from (its "
+             "`wide` 256/10/0.3; `wider` 256/12/0.4; `on the heads' mean`: CEM climbs the heads' mean Q, no pessimism). Each CEM cell: success, then in brackets the reward the run learnt from (its "
              "classifier's score, or the predicate for `success` runs) and on how many scenes CEM's action earned "
              "more / less of it than the actor's (by more than 0.01), and how much CEM raised the critic's "
              "estimate (Q: the heads' mean Q minus the action cost; objective, for probes run since it was recorded: "
-             "what CEM climbs, mean - std of the heads minus the cost, `DDPGCEM.objective`). Runs are named by "
+             "what CEM climbs, mean - std of the heads minus the cost, `DDPGCEM.objective`). *Steps up* (probes run "
+             "since session 26): the share of 16 random steps of 0.01 of each half range from the actor's action, "
+             "goal / forces, that raise that objective; 0.00 means the actor sits on a peak of the critic that CEM "
+             "started at it cannot leave. Runs are named by "
              "their directories: `video_s1` is seed 1 of the stage-1 table's `video_acost0` row (the plain `video` "
-             "row before the action cost joined the defaults; today's `video` seeds are the `video_acost_s*` "
-             "directories), and `*_cls80_grip_u2*` are the runs of its `goal_only_acost0` / `video_acost0` rows "
+             "row before the action cost joined the defaults), the `video_acost_s*` directories are the `video_p` row "
+             "(p in both stages, the defaults of sessions 14-25), the `video_plog_s*` directories today's `video` "
+             "row, and `*_cls80_grip_u2*` are the runs of its `goal_only_acost0` / `video_acost0` rows "
              "from before those were the defaults. Commands:", ""]
     lines += [f"    {c}" for c in commands] + [""]
     lines += ["| task | run | actor: success (reward) | " + " | ".join(CEM_VARIANTS.get(v, v) for v in variants) + " |",
@@ -592,8 +598,11 @@ def cem_section(f: dict) -> list[str]:
                          f"{fmt(r['success_cem'])} ({fmt(r['reward_cem'], 3)}; {r['scenes_cem_ahead']}/"
                          f"{r['scenes_cem_behind']}; Q {r['critic_gain']:+.3f}"
                          + (f", objective {r['objective_gain']:+.3f}" if "objective_gain" in r else "") + ")")
+        peak = next((r["local_peak"] for r in vs.values() if "local_peak" in r), None)
+        steps = ("; steps up " + " / ".join(f"{peak[k]['share_up']:.2f}" for k in ("goal_0.01", "forces_0.01") if k in peak)
+                 if peak else "")
         lines.append(f"| {r0['task']} | {Path(run).name.split('_', 1)[1]} | {fmt(r0['success_actor'])} "
-                     f"({fmt(r0['reward_actor'], 3)}) | " + " | ".join(cells) + " |")
+                     f"({fmt(r0['reward_actor'], 3)}{steps}) | " + " | ".join(cells) + " |")
     return lines + [""]
 
 

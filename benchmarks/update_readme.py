@@ -236,7 +236,7 @@ def headline_section(s: dict) -> list[str]:
 # session 26, when the forces stage scored on p like the goal stage: they pair against `video_p`, that
 # default's row; `goal_only` has no forces stage and pairs against today's `video`. Rows with fewer
 # common seeds are left to the script.
-PAIRED_ROWS = (("video_p", "video"), ("video_p", "no_cem_p"), ("video", "goal_only"),
+PAIRED_ROWS = (("video_p", "video"), ("video", "no_cem"), ("video_p", "no_cem_p"), ("video", "goal_only"),
                *(("video_p", row) for row in ("video_anchor5", "video_anchor1", "video_handlook", "video_fingers",
                                               "video_gs0", "video_oracle10", "video_sigmoid", "video_log")))
 
@@ -268,7 +268,7 @@ def single_section(s: dict) -> list[str]:
     lines = ["All runs. Success rate of the deterministic policy (actor + CEM) on 20 held-out scenes at the end of training "
              "(mean over seeds; per seed in brackets), by the task's success predicate. `video` learns from the "
              "classifier's score only, `success` from the predicate (H3), `goal_only` is the video reward without "
-             "forces (H1), `no_cem_p` the video reward with CEM off (on p in both stages, see `_p`). A row named by its reward alone (`video`, "
+             "forces (H1), `no_cem` the video reward with CEM off in training and test (`no_cem_p` the same on p in both stages, see `_p`). A row named by its reward alone (`video`, "
              "`goal_only`, `success`) ran `c2r train single`'s defaults (above). Every row with a suffix is an "
              "earlier setting or an ablation and, unless its suffix says otherwise, ran 0.5 learner updates per "
              "episode, no gripper cost and the 20-task classifier `runs/cls20` (`_cls20v2` on 93 and 94, whose "

@@ -104,8 +104,7 @@ def main() -> None:
             learner.config.__post_init__()  # the same checks as a saved config
             cfg = SingleTaskConfig.from_dict(ckpt["config"])
             reward_model = make_reward_model(cfg)  # the reward this run learnt from, on its stage's scale
-            set_scoring(reward_model, cfg.forces_reward_transform if ckpt["state"].get("stage", "forces") == "forces"
-                        else cfg.reward_transform)
+            set_scoring(reward_model, cfg.transform_of(ckpt["state"].get("stage", "forces")))
             scenes = InitialScenes(task, cfg.robot_look)
             with EpisodePool(workers=args.workers, render_every=cfg.render_every, goal_only=cfg.goal_only,
                              robot_look=cfg.robot_look) as pool:

@@ -118,10 +118,11 @@ class SingleTaskConfig:
     def __post_init__(self) -> None:
         if self.ddpg is None:
             self.ddpg = stage1_ddpg_config(self.episodes, self.reward)
-        if self.forces_reward_transform is None:  # resolved here, so the saved config says what was used
-            self.forces_reward_transform = default_forces_transform(self)
-        if self.reward_transform is None:
+        goal_given = self.reward_transform is not None
+        if self.reward_transform is None:  # resolved here, so the saved config says what was used
             self.reward_transform = default_goal_transform(self.refine)
+        if self.forces_reward_transform is None:
+            self.forces_reward_transform = self.reward_transform if goal_given else default_forces_transform(self)
         if self.forces_reward_transform != self.reward_transform:
             from ..rewards.reward import REWARD_TRANSFORMS
 
@@ -147,6 +148,10 @@ class SingleTaskConfig:
             raise ValueError(f"oracle_explore needs the default trajectory steps ({TrajectoryModel().steps}), "
                              f"got steps={self.ddpg.steps}")
 
+    def transform_of(self, stage: str) -> str:
+        """The reward transform a stage ("goal" or "forces") scores on."""
+        return self.forces_reward_transform if stage == "forces" else self.reward_transform
+
     def to_dict(self) -> dict:
         d = asdict(self)
         d["ddpg"] = self.ddpg.to_dict()
@@ -170,13 +175,13 @@ def default_goal_transform(refine) -> str:
 
 
 def default_forces_transform(cfg: SingleTaskConfig) -> str:
-    """The forces stage's transform when none is given: log p after a goal stage on p (session 25's rule:
-    +0.12 by our predicates and +0.02 by the reference's over 32 paired seeds, docs/stage1-findings.md);
-    otherwise the goal stage's own."""
+    """The forces stage's transform when neither transform is given: log p after the goal stage's p for a
+    classifier reward over two stages (session 25's rule: +0.12 by our predicates and +0.02 by the
+    reference's over 32 paired seeds, docs/stage1-findings.md); otherwise the goal stage's own."""
     two_stages = not cfg.goal_only and 0.0 < cfg.goal_stage < 1.0
-    if cfg.reward_transform is None and cfg.reward in CLASSIFIER_REWARDS and cfg.refine is None and two_stages:
+    if cfg.reward in CLASSIFIER_REWARDS and cfg.refine is None and two_stages:
         return "log"
-    return cfg.reward_transform if cfg.reward_transform is not None else default_goal_transform(cfg.refine)
+    return cfg.reward_transform
 
 
 def set_scoring(reward_model, transform: str) -> str | None:
@@ -361,7 +366,6 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
 
     torch.set_num_threads(max(1, cfg.torch_threads))
     reward_model = make_reward_model(cfg)
-    stage_transform = {"goal": cfg.reward_transform, "forces": cfg.forces_reward_transform}
     switch_at = cfg.episodes * cfg.goal_stage if not cfg.goal_only else float("inf")
     replay = ReplayBuffer(capacity=cfg.ddpg.replay_capacity, max_bytes=cfg.replay_max_bytes,
                           action_dim=7 + 7 * cfg.ddpg.steps, instructions=[spec.template])
@@ -394,7 +398,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
         print(f"resuming {out} at episode {state['episode']} ({state['stage']} stage)")
     else:
         learner = build_learner(cfg, state["stage"])
-    set_scoring(reward_model, stage_transform[state["stage"]])
+    set_scoring(reward_model, cfg.transform_of(state["stage"]))
     update_rng = np.random.default_rng([cfg.seed, state["episode"], 5])
     tb = SummaryWriter(str(out / "tb"))
     scenes = InitialScenes(cfg.task, cfg.robot_look)
@@ -430,12 +434,12 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                     forces.set_goal_anchor(learner.actor.state_dict())
                 forces.episodes, forces.critic_steps = learner.episodes, learner.critic_steps
                 learner, state["stage"] = forces, "forces"
-                if stage_transform["forces"] != stage_transform["goal"]:
+                if cfg.forces_reward_transform != cfg.reward_transform:
                     from ..rewards.reward import convert_rewards
 
-                    replay.set_rewards(convert_rewards(replay.rewards, stage_transform["goal"],
-                                                       stage_transform["forces"], reward_model.num_classes))
-                    set_scoring(reward_model, stage_transform["forces"])
+                    replay.set_rewards(convert_rewards(replay.rewards, cfg.reward_transform,
+                                                       cfg.forces_reward_transform, reward_model.num_classes))
+                    set_scoring(reward_model, cfg.forces_reward_transform)
             n = min(cfg.rollout_batch, cfg.episodes - state["episode"])
             seeds = [train_seed(cfg.seed, state["episode"] + i) for i in range(n)]
             images = scenes.images(seeds)
@@ -477,7 +481,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                 for k, v in last_losses.items():
                     tb.add_scalar(f"loss/{k}", v, ep)
             if ep % cfg.eval_every < n or ep >= cfg.episodes:
-                with scoring_under(reward_model, stage_transform["forces"]):  # one scale over both stages
+                with scoring_under(reward_model, cfg.forces_reward_transform):  # one scale over both stages
                     ev = evaluate_policy(learner, cfg.task, cfg.eval_episodes, pool, scenes, cfg.use_cem, reward_model)
                     if cfg.select_episodes:
                         val = evaluate_policy(learner, cfg.task, cfg.select_episodes, pool, scenes, cfg.use_cem,

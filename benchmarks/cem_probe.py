@@ -76,6 +76,7 @@ def main() -> None:
     from concept2robot.envs.pool import EpisodePool
     from concept2robot.learn.single_task import (InitialScenes, SingleTaskConfig, evaluate_policy, load_policy,
                                                  make_reward_model, set_scoring)
+    from concept2robot.rewards.reward import reward_views
 
     torch.set_num_threads(1)
     out = Path(args.out)
@@ -107,7 +108,7 @@ def main() -> None:
             set_scoring(reward_model, cfg.transform_of(ckpt["state"].get("stage", "forces")))
             scenes = InitialScenes(task, cfg.robot_look)
             with EpisodePool(workers=args.workers, render_every=cfg.render_every, goal_only=cfg.goal_only,
-                             robot_look=cfg.robot_look) as pool:
+                             robot_look=cfg.robot_look, views=reward_views(reward_model)) as pool:
                 ways = {name: evaluate_policy(learner, task, args.scenes, pool, scenes, use_cem=use_cem,
                                               reward_model=reward_model, per_episode=True)
                         for name, use_cem in (("actor", False), ("cem", True))}

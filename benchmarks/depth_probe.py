@@ -47,7 +47,9 @@ def outcome(results, reward) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--classifier", default="builtin")
+    ap.add_argument("--classifier", nargs="+", default=["builtin"],
+                    help="one checkpoint, or several: an ensemble (geometric mean), each member scoring the view of "
+                         "the camera it was trained on (e.g. builtin SIDE.pt: the front and the side)")
     ap.add_argument("--name", default=None, help="result key (default: the classifier's run directory or 'builtin')")
     ap.add_argument("--tasks", type=int, nargs="+", default=sorted(REFERENCE_GOALS))
     ap.add_argument("--scenes", type=int, default=10, help="held-out test scenes per task and offset")
@@ -61,11 +63,12 @@ def main() -> None:
 
     from concept2robot.envs.pool import EpisodePool, Job
     from concept2robot.learn.single_task import EVAL_SEED_BASE
-    from concept2robot.rewards.reward import make_reward
+    from concept2robot.rewards.reward import make_reward, reward_views
     from concept2robot.trajectory import TrajectoryModel
 
-    name = args.name or ("builtin" if args.classifier == "builtin" else Path(args.classifier).parent.name)
+    name = args.name or "+".join("builtin" if c == "builtin" else Path(c).parent.name for c in args.classifier)
     reward = make_reward("video", ckpt=args.classifier)
+    args.views = reward_views(reward)
     action_dim = TrajectoryModel(goal_only=True).action_dim
     seeds = [EVAL_SEED_BASE + i for i in range(args.scenes)]
     out = Path(args.out)
@@ -73,10 +76,10 @@ def main() -> None:
     if args.policy:
         probe_policy(args, name, reward, seeds, result, out)
         return
-    command = (f"python benchmarks/depth_probe.py --classifier {args.classifier} --tasks {' '.join(map(str, args.tasks))} "
+    command = (f"python benchmarks/depth_probe.py --classifier {' '.join(args.classifier)} --tasks {' '.join(map(str, args.tasks))} "
                f"--scenes {args.scenes}")
     bar = tqdm(total=len(args.tasks) * len(OFFSETS), unit="offset", desc=f"depth probe ({name})")
-    with EpisodePool(workers=args.workers, render_every=3, robot_look="robot", goal_only=True) as pool:
+    with EpisodePool(workers=args.workers, render_every=3, robot_look="robot", goal_only=True, views=args.views) as pool:
         for task in args.tasks:
             t0 = time.perf_counter()
             rows = {}
@@ -111,7 +114,8 @@ def probe_policy(args, name: str, reward, seeds: list[int], result: dict, out: P
     scenes.close()
     t0 = time.perf_counter()
     rows = {}
-    with EpisodePool(workers=args.workers, render_every=3, robot_look="robot", goal_only=learner.config.goal_only) as pool:
+    with EpisodePool(workers=args.workers, render_every=3, robot_look="robot", goal_only=learner.config.goal_only,
+                     views=args.views) as pool:
         for x in (None, *POLICY_X):
             a = actions.copy()
             if x is not None:
@@ -123,7 +127,7 @@ def probe_policy(args, name: str, reward, seeds: list[int], result: dict, out: P
     entry = {"task": task, "goal": [round(float(v), 3) for v in np.mean(actions[:, :7], 0)], "rows": rows,
              "best": best, "best_meeting_predicate": max(meets, key=lambda k: rows[k]["reward"]) if meets else None,
              "scenes": len(seeds), "seconds": round(time.perf_counter() - t0, 1),
-             "command": f"python benchmarks/depth_probe.py --classifier {args.classifier} --policy {args.policy} "
+             "command": f"python benchmarks/depth_probe.py --classifier {' '.join(args.classifier)} --policy {args.policy} "
                         f"--checkpoint {args.checkpoint} --scenes {args.scenes}"}
     result.setdefault(name, {})[f"policy:{Path(args.policy).name}:{args.checkpoint}"] = entry
     out.write_text(json.dumps(result, indent=1))

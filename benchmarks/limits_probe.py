@@ -50,7 +50,8 @@ def main() -> None:
     ap.add_argument("--runs", required=True,
                     help="run directory pattern with {task}, e.g. runs/bench_single/{task}_goal_only_cls80_grip_s0")
     ap.add_argument("--tasks", type=int, nargs="+", default=sorted(REFERENCE_GOALS))
-    ap.add_argument("--classifier", required=True)
+    ap.add_argument("--classifier", nargs="+", required=True,
+                    help="one checkpoint, or several: an ensemble, each member scoring its own camera's view")
     ap.add_argument("--looks", nargs="+", choices=["robot", "hand"], default=["robot", "hand"],
                     help="how the videos are filmed (the policy always sees the look it was trained with)")
     ap.add_argument("--scenes", type=int, default=12, help="held-out scenes per task")
@@ -67,7 +68,7 @@ def main() -> None:
 
     from concept2robot.envs.pool import EpisodePool, Job
     from concept2robot.learn.single_task import EVAL_SEED_BASE, InitialScenes, load_policy
-    from concept2robot.rewards.reward import make_reward
+    from concept2robot.rewards.reward import make_reward, reward_views
     from concept2robot.trajectory import TrajectoryModel
 
     reward = make_reward("video", ckpt=args.classifier)  # "builtin": the shipped classifier
@@ -75,7 +76,7 @@ def main() -> None:
     seeds = [EVAL_SEED_BASE + i for i in range(args.scenes)]  # the evaluation's held-out test scenes
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() else {}
-    command = (f"python benchmarks/limits_probe.py --runs {args.runs} --classifier {args.classifier} "
+    command = (f"python benchmarks/limits_probe.py --runs {args.runs} --classifier {' '.join(args.classifier)} "
                f"--looks {' '.join(args.looks)} --scenes {args.scenes}"
                + ("" if args.reference == "goal" else f" --reference {args.reference}")
                + ("" if args.checkpoint == "selected" else f" --checkpoint {args.checkpoint}")
@@ -98,7 +99,8 @@ def main() -> None:
             references[:, :7] = REFERENCE_GOALS[task]
         for look in args.looks:
             t0 = time.perf_counter()
-            with EpisodePool(workers=args.workers, render_every=3, robot_look=look, goal_only=not oracle) as pool:
+            with EpisodePool(workers=args.workers, render_every=3, robot_look=look, goal_only=not oracle,
+                             views=reward_views(reward)) as pool:
                 policy = pool.run([Job(task, s, a, keep_frames=True) for s, a in zip(seeds, policy_actions)])
                 reference = pool.run([Job(task, s, a, keep_frames=True) for s, a in zip(seeds, references)])
             p = reward.score([r.record for r in policy])

@@ -544,3 +544,53 @@ def test_outlier_exposure_makes_background_clips_no_class(tmp_path):
         train_classifier(tmp_path / "unseen", "compact", tmp_path / "x.pt", epochs=1, background_weight=-1.0, **FAST)
     with pytest.raises(CheckpointMismatchError, match="background_weight"):
         train_classifier(root, "compact", tmp_path / "w1.0.pt", epochs=EPOCHS + 1, tensorboard=False, **FAST)
+
+
+def test_a_classifier_scores_the_view_of_its_cameras_data_and_an_ensemble_reads_both(trained, data, tmp_path, capsys):
+    """A data set filmed from the side camera makes a classifier that scores ``record.views["side"]``;
+    with a front one it makes an ensemble that needs both videos of each episode."""
+    import shutil
+
+    from concept2robot.learn.replay import ReplayBuffer
+    from concept2robot.rewards.reward import reward_views
+    from concept2robot.rewards.training import checkpoint_camera
+
+    front, _ = trained
+    side_data = tmp_path / "side_data"
+    shutil.copytree(data, side_data)
+    (side_data / "camera.json").write_text(json.dumps({"camera": "side"}))
+    side = tmp_path / "side.pt"
+    train_classifier(side_data, "compact", side, epochs=1, tensorboard=False, init_from=front, **FAST)
+    assert checkpoint_camera(front) == "front" and checkpoint_info(side)["config"]["camera"] == "side"
+    # resuming it on data filmed from another camera is refused, naming the field
+    with pytest.raises(CheckpointMismatchError, match="camera"):
+        train_classifier(data, "compact", side, epochs=2, tensorboard=False, **FAST)
+
+    videos = _validation_videos(data)
+    a, b = videos[0][0], videos[-1][0]  # two different episodes' videos
+    task = videos[0][1]
+    side_reward = VideoClassifierReward(side)
+    assert side_reward.views == ("side",) and reward_views(VideoClassifierReward(front)) == ()
+    rec = _record(b, task)
+    rec.views = {"side": a}
+    # the side classifier reads the side video, not the main one
+    assert side_reward.score([rec])[0] == pytest.approx(side_reward.score_videos([a], [task])[0], abs=1e-6)
+    assert side_reward.score([rec])[0] != pytest.approx(side_reward.score_videos([b], [task])[0], abs=1e-4)
+    with pytest.raises(ValueError, match="not filmed from camera 'side'"):
+        side_reward.score([_record(b, task)])
+    both = make_reward("video", ckpt=[front, side])
+    assert reward_views(both) == ("side",)
+    expected = np.sqrt(VideoClassifierReward(front).score_videos([b], [task])[0] * side_reward.score_videos([a], [task])[0])
+    assert both.score([rec])[0] == pytest.approx(expected, abs=1e-5)
+    with pytest.raises(ValueError, match="read cameras \\['side'\\]"):
+        both.score_videos([b], [task])
+
+    # a short real stage-1 run films every episode from both cameras and scores them with both members
+    run = tmp_path / "run"
+    args = ["train", "single", "--task", "93", "--classifier", str(front), str(side), "--warmup", "8",
+            "--eval-every", "8", "--eval-episodes", "2", "--workers", "1", "--episodes", "8", "--json",
+            "--set", "batch_size=8", "--out", str(run)]
+    assert cli.main(args) == 0
+    capsys.readouterr()
+    rewards = ReplayBuffer.load(run / "replay.npz").all().rewards
+    assert len(rewards) == 8 and np.all(np.isfinite(rewards)) and np.all((rewards >= 0) & (rewards <= 1) | np.isclose(rewards, -0.1))

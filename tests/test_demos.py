@@ -236,3 +236,19 @@ def test_varied_demonstrations_share_the_scene_and_a_data_set_keeps_one_kind(tmp
     (old / "yield.json").write_text("{}")  # a data set from before motion.json: scripted
     with pytest.raises(ValueError, match="motion-variety"):
         check_motion_style(old, DemoConfig(motion_variety=True))
+
+
+def test_demonstrations_filmed_from_the_side_do_the_same_motion_and_a_data_set_keeps_one_camera(tmp_path):
+    from concept2robot.demos.generate import dataset_camera
+
+    front, _, _, _ = perform(93, 2, 0)
+    side, _, _, _ = perform(93, 2, 0, camera="side")
+    np.testing.assert_array_equal(front.object_poses, side.object_poses)  # the same scene and motion
+    assert (np.abs(front.frames[0].astype(int) - side.frames[0].astype(int)).sum(-1) > 30).mean() > 0.2
+    with pytest.raises(ValueError, match="unknown camera"):
+        DemoConfig(camera="top")
+    root = tmp_path / "side"
+    generate(root, [93], DemoConfig(per_task=1, workers=1, camera="side"), progress=False)
+    assert dataset_camera(root) == "side" and dataset_camera(tmp_path) is None  # no data set: does not say
+    with pytest.raises(ValueError, match="--camera"):
+        generate(root, [93], DemoConfig(per_task=2, workers=1), progress=False)

@@ -4,7 +4,7 @@ import pytest
 from concept2robot.commands.bench import tracking_error
 from concept2robot.envs.pool import EpisodePool, Job
 from concept2robot.sim.executor import Executor
-from concept2robot.sim.world import ObjectSpec, World
+from concept2robot.sim.world import CAMERAS, ObjectSpec, SimConfig, World
 from concept2robot.trajectory import TrajectoryModel
 
 
@@ -73,6 +73,41 @@ def test_invalid_actions_raise(world):
 def test_osc_tracks_circle_within_3mm():
     res = tracking_error("osc", seconds=1.5)
     assert res["mean_mm"] < 3.0
+
+
+def test_a_second_camera_films_what_that_camera_alone_would_and_leaves_the_main_view_unchanged():
+    """``SimConfig(views=("side",))``: each frame is also filmed from the side camera, into
+    ``record.views``; the main video is the one a world without the view films."""
+    with EpisodePool(workers=1, render_every=6, views=("side",)) as pool:
+        both = pool.run([Job(42, 7, "oracle")])[0].record
+        stripped = pool.run([Job(42, 7, "oracle", keep_frames=False)])[0].record
+    with EpisodePool(workers=1, render_every=6) as pool:
+        main_only = pool.run([Job(42, 7, "oracle")])[0].record
+    side = both.video("side")
+    assert side.shape == both.frames.shape == (10, 120, 160, 3)
+    np.testing.assert_array_equal(both.frames, main_only.frames)  # filming a second view changes nothing
+    assert (np.abs(side.astype(int) - both.frames.astype(int)).sum(-1) > 30).mean() > 0.2  # another picture
+    assert both == both and not (both == main_only)  # records compare their views too
+    assert stripped.views["side"].shape[0] == 0 and stripped.frames.shape[0] == 0
+    with pytest.raises(ValueError, match="not filmed from camera 'side'"):
+        main_only.video("side")
+    # the side view is exactly the picture of a world whose main camera stands there
+    from concept2robot.tasks.registry import get_task
+    from concept2robot.tasks.runtime import TaskInstance
+
+    pictures = []
+    for config in (SimConfig(views=("side",)), SimConfig(camera=CAMERAS["side"])):
+        w = World(config)
+        inst = TaskInstance(get_task(42), w)
+        inst.reset(7)
+        main = w.render()
+        pictures.append(w.render_views().get("side", main))
+        w.close()
+    np.testing.assert_array_equal(pictures[0], pictures[1])
+    with pytest.raises(ValueError, match="unknown camera 'top'"):
+        SimConfig(views=("top",))
+    with pytest.raises(ValueError, match="always films"):
+        SimConfig(views=("front",))
 
 
 def test_pool_is_deterministic_across_workers():

@@ -27,6 +27,10 @@ def register(sub) -> None:
                    help="vary each demonstration's key poses: skip a via-point, take a detour, reach each pose a "
                         "little elsewhere and earlier or later (kept only if the task's predicate holds), so the "
                         "classifier learns the outcome, not one script's motion")
+    g.add_argument("--camera", default="front",
+                   help="the camera pose the clips are filmed from (sim.world.CAMERAS: front, side, reference); "
+                        "a classifier trained on them scores the robot's episodes from that camera, e.g. "
+                        "`--classifier builtin SIDE.pt` scores each episode from the front and the side")
     g.add_argument("--workers", type=int, default=2)
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--json", action="store_true", help="print the yield table as JSON")
@@ -45,7 +49,7 @@ def cmd_generate(args) -> int:
     stats = generate(args.out, tasks, DemoConfig(per_task=args.per_task, seed=args.seed, workers=args.workers,
                                                  background_per_task=args.background_per_task,
                                                  near_miss_per_task=args.near_miss_per_task,
-                                                 motion_variety=args.motion_variety,
+                                                 motion_variety=args.motion_variety, camera=args.camera,
                                                  **({"near_miss_turn": tuple(args.near_miss_turn)}
                                                     if args.near_miss_turn else {}),
                                                  **({"near_miss_raise": tuple(args.near_miss_raise)}

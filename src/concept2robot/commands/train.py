@@ -16,7 +16,9 @@ def register(sub) -> None:
     s.add_argument("--reward", choices=["video", "image", "success"], default="video")
     s.add_argument("--classifier", nargs="+", default=None, metavar="CKPT",
                    help="classifier checkpoint for the video / image reward; several: an ensemble (see --ensemble); "
-                        "default for the video reward: builtin, the shipped classifier of all 80 tasks")
+                        "default for the video reward: builtin, the shipped classifier of all 80 tasks. Each "
+                        "scores the view of the camera its demonstrations were filmed from (`c2r demos generate "
+                        "--camera side`), and every episode is filmed from each camera the reward reads")
     s.add_argument("--ensemble", choices=["geomean", "min", "mean"], default="geomean",
                    help="how several classifiers' task-class probabilities combine (a motion must fool all of them)")
     s.add_argument("--reward-transform", choices=["prob", "sigmoid", "log"], default=None,

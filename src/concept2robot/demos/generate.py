@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..sim.record import MAIN_VIEW
+
 ID_STRIDE = 100000
 VALIDATION_EVERY = 5  # every 5th kept demonstration of a task goes to the validation split
 
@@ -48,6 +50,8 @@ class DemoConfig:
     motion_variety: bool = False  # vary each demonstration's key poses (varied_motion): which via-points it
     # passes, detours, where and when each key pose is reached. False: every demonstration follows its
     # task's script, varied only in speed (the data of the shipped classifier)
+    camera: str = MAIN_VIEW  # the camera pose (sim.world.CAMERAS) the clips are filmed from, jittered;
+    # a classifier trained on them scores the robot's episodes from the same camera
 
     def __post_init__(self) -> None:
         lo, hi = self.near_miss_turn
@@ -55,6 +59,9 @@ class DemoConfig:
             raise ValueError(f"near_miss_turn must be degrees with 0 < low <= high <= 180, got {self.near_miss_turn}")
         if self.near_miss_raise is not None and not 0.0 <= self.near_miss_raise[0] <= self.near_miss_raise[1] <= 1.0:
             raise ValueError(f"near_miss_raise must be metres with 0 <= low <= high <= 1, got {self.near_miss_raise}")
+        from ..sim.world import camera_named
+
+        camera_named(self.camera)
 
     @property
     def style(self) -> dict:
@@ -291,7 +298,7 @@ def raised_motion(keys, rng: np.random.Generator, raise_range: tuple[float, floa
 
 def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=None, kind: str = "demo",
             turn_range: tuple[float, float] = NEAR_MISS_TURN, raise_range: tuple[float, float] | None = None,
-            variety: bool = False):
+            variety: bool = False, camera: str = MAIN_VIEW):
     """Perform one randomised attempt: (record, scene, randomised spec, placeholder words).
 
     ``render_every=0`` films only the first and last frame (yield measurements, diagnosis); the
@@ -301,11 +308,13 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
     (:func:`near_miss_motion`, by ``turn_range`` degrees), or with ``raise_range`` lifted and never
     letting go (:func:`raised_motion`). ``variety``: a demonstration's key poses are varied
     (:func:`varied_motion`; drawn from a stream of its own, so the scene is the same as without).
+    ``camera``: the pose (``sim.world.CAMERAS``) the camera is jittered about; the jitter, light and
+    scene draws are the same whichever it is.
     """
     if kind not in CLIP_STREAMS:
         raise ValueError(f"unknown clip kind {kind!r}; use one of {tuple(CLIP_STREAMS)}")
     from ..sim.executor import Executor
-    from ..sim.world import CameraConfig
+    from ..sim.world import camera_named
     from ..tasks.registry import get_task
     from ..tasks.runtime import TaskInstance
     from ..tasks.spec import Scene, script_path
@@ -318,7 +327,7 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
     rng = np.random.default_rng([seed, task_id, index, CLIP_STREAMS[kind]])
     base = base if base is not None else get_task(task_id)
     spec, words = _randomise_objects(base, rng)
-    cam = CameraConfig()
+    cam = camera_named(camera)
     eye = np.array(cam.eye) + rng.uniform(-0.04, 0.04, 3)
     target = np.array(cam.target) + rng.uniform(-0.025, 0.025, 3)
     light = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0.6, 1.5)])
@@ -359,17 +368,17 @@ def _result(task_id: int, index: int, ok: bool, record, placeholders: list[str])
             "frames": record.frames if ok else None, "reason": record.failure_reason}
 
 
-def attempt(task_id: int, index: int, seed: int, variety: bool = False) -> dict:
+def attempt(task_id: int, index: int, seed: int, variety: bool = False, camera: str = MAIN_VIEW) -> dict:
     """One randomised demonstration attempt; returns its frames when the task's predicate holds."""
-    record, scene, spec, words = perform(task_id, index, seed, variety=variety)
+    record, scene, spec, words = perform(task_id, index, seed, variety=variety, camera=camera)
     ok = (not record.failed) and bool(spec.success(record, scene))
     return _result(task_id, index, ok, record, [words[n] for n in spec.placeholder_objects()])
 
 
-def attempt_background(task_id: int, index: int, seed: int) -> dict:
+def attempt_background(task_id: int, index: int, seed: int, camera: str = MAIN_VIEW) -> dict:
     """One background attempt in a task's scene: kept when the hand moved but touched nothing and no
     object moved (outlier exposure for the classifier: clips that show none of its classes)."""
-    record, scene, spec, _ = perform(task_id, index, seed, kind="background")
+    record, scene, spec, _ = perform(task_id, index, seed, kind="background", camera=camera)
     still = _largest_travel(record, spec.object_names) < BACKGROUND_STILL
     untouched = not record.contact[1:].any()
     hand_moved = np.linalg.norm(record.ee_positions - record.ee_positions[0], axis=1).max() > 0.08
@@ -377,12 +386,12 @@ def attempt_background(task_id: int, index: int, seed: int) -> dict:
 
 
 def attempt_near_miss(task_id: int, index: int, seed: int, turn_range: tuple[float, float] = NEAR_MISS_TURN,
-                      raise_range: tuple[float, float] | None = None) -> dict:
+                      raise_range: tuple[float, float] | None = None, camera: str = MAIN_VIEW) -> dict:
     """One near-miss attempt (:func:`near_miss_motion`, or :func:`raised_motion` with ``raise_range``):
     kept when the spoilt motion moved some object but the task's success predicate fails, so the
     clip shows the task's motion done wrong."""
     record, scene, spec, _ = perform(task_id, index, seed, kind="near_miss", turn_range=turn_range,
-                                     raise_range=raise_range)
+                                     raise_range=raise_range, camera=camera)
     moved = _largest_travel(record, spec.object_names) >= NEAR_MISS_MOVED
     ok = (not record.failed) and moved and not spec.success(record, scene)
     return _result(task_id, index, ok, record, [])
@@ -416,12 +425,14 @@ class AttemptJob:
     turn_range: tuple[float, float] = NEAR_MISS_TURN  # near misses only
     raise_range: tuple[float, float] | None = None  # near misses only: raised instead of turned
     variety: bool = False  # demonstrations only: varied_motion
+    camera: str = MAIN_VIEW
 
 
 ATTEMPTS = {  # per clip kind: how one job is attempted
-    "demo": lambda job: attempt(job.task, job.index, job.seed, job.variety),
-    "background": lambda job: attempt_background(job.task, job.index, job.seed),
-    "near_miss": lambda job: attempt_near_miss(job.task, job.index, job.seed, job.turn_range, job.raise_range),
+    "demo": lambda job: attempt(job.task, job.index, job.seed, job.variety, job.camera),
+    "background": lambda job: attempt_background(job.task, job.index, job.seed, job.camera),
+    "near_miss": lambda job: attempt_near_miss(job.task, job.index, job.seed, job.turn_range, job.raise_range,
+                                               job.camera),
 }
 
 
@@ -445,6 +456,22 @@ def check_motion_style(out: Path, config: DemoConfig) -> None:
     file was made before it existed: scripted."""
     legacy = {"motion_variety": False} if (out / "yield.json").exists() else None
     _keep_one_style(out / "motion.json", config.style, "demonstrations", "--motion-variety setting", legacy)
+
+
+def check_camera(out: Path, config: DemoConfig) -> None:
+    """The camera the clips are filmed from (``out/camera.json``), one per data set; a data set without
+    the file was made before it existed: the front camera. A classifier trained on it records it."""
+    legacy = {"camera": MAIN_VIEW} if (out / "yield.json").exists() else None
+    _keep_one_style(out / "camera.json", {"camera": config.camera}, "clips", "--camera", legacy)
+
+
+def dataset_camera(root: str | os.PathLike) -> str | None:
+    """The camera a generated data set was filmed from, or None for data that does not say (the real
+    Sth-Sth v2: many cameras, scored on the robot's front view)."""
+    root = Path(root)
+    if (root / "camera.json").exists():
+        return str(json.loads((root / "camera.json").read_text())["camera"])
+    return MAIN_VIEW if (root / "yield.json").exists() else None
 
 
 def check_near_miss_turn(out: Path, config: DemoConfig) -> None:
@@ -473,6 +500,7 @@ def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progr
     stats = json.loads(yield_path.read_text()) if yield_path.exists() else {}
     check_near_miss_turn(out, config)
     check_motion_style(out, config)
+    check_camera(out, config)
     bg_tasks = background_tasks(tasks) if config.background_per_task else []
     nm_tasks = list(tasks) if config.near_miss_per_task else []
     done: dict[int, list[int]] = {t: [] for t in tasks + [BACKGROUND_BASE + t for t in bg_tasks]
@@ -503,7 +531,7 @@ def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progr
                 wave = list(range(next_index, min(limit, next_index + max(2, 2 * config.workers))))
                 jobs = [AttemptJob(task_id, i, config.seed, kind, tuple(config.near_miss_turn),
                                    tuple(config.near_miss_raise) if config.near_miss_raise else None,
-                                   config.motion_variety) for i in wave]
+                                   config.motion_variety, config.camera) for i in wave]
                 results = pool.map(_attempt_job, jobs) if pool else [_attempt_job(j) for j in jobs]
                 for res in results:  # in attempt order: the kept set does not depend on workers
                     next_index = res["index"] + 1

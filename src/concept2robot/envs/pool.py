@@ -38,13 +38,14 @@ class Result:
 _WORKER: dict = {}
 
 
-def _init_worker(render_every: int, controller: str, goal_only: bool, robot_look: str = "robot") -> None:
+def _init_worker(render_every: int, controller: str, goal_only: bool, robot_look: str = "robot",
+                 views: tuple[str, ...] = ()) -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from ..sim.world import SimConfig, World
     from ..trajectory import TrajectoryModel
 
     _WORKER.clear()
-    _WORKER["world"] = World(SimConfig(controller=controller, robot_look=robot_look))
+    _WORKER["world"] = World(SimConfig(controller=controller, robot_look=robot_look, views=tuple(views)))
     _WORKER["model"] = TrajectoryModel(goal_only=goal_only)
     _WORKER["render_every"] = render_every
     _WORKER["tasks"] = {}
@@ -95,16 +96,20 @@ def _run_job(job: Job) -> Result:
         judged[other] = (not record.failed) and bool(spec.success(record, scene))
     if not job.keep_frames:
         record.frames = record.frames[:0]
+        record.views = {name: v[:0] for name, v in record.views.items()}
     return Result(job, record, bool(record.extras["success"]), judged, image, time.process_time() - t_cpu0)
 
 
 class EpisodePool:
-    """Run jobs in ``workers`` processes (0 or 1: in this process). Use as a context manager."""
+    """Run jobs in ``workers`` processes (0 or 1: in this process). Use as a context manager.
+
+    ``views``: other cameras (``sim.world.CAMERAS`` names) that film each episode too, into
+    ``record.views`` (for a reward that reads them)."""
 
     def __init__(self, workers: int = 1, render_every: int = 1, controller: str = "osc", goal_only: bool = False,
-                 robot_look: str = "robot"):
+                 robot_look: str = "robot", views: tuple[str, ...] = ()):
         self.workers = max(1, int(workers))
-        self._args = (render_every, controller, goal_only, robot_look)
+        self._args = (render_every, controller, goal_only, robot_look, tuple(views))
         self._pool = None
         # processor seconds the worker processes spent on jobs (0 in-process: the caller's own
         # process_time counts those), so that a run's CPU figure holds when runs share the machine

@@ -424,8 +424,11 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                     "task": cfg.task, "instruction": spec.template, **extra}, tmp)
         os.replace(tmp, path)
 
+    from ..rewards.reward import reward_views
+
     with EpisodePool(workers=cfg.workers, render_every=cfg.render_every if reward_model is not None else 0,
-                     goal_only=cfg.ddpg.goal_only, robot_look=cfg.robot_look) as pool:
+                     goal_only=cfg.ddpg.goal_only, robot_look=cfg.robot_look,
+                     views=reward_views(reward_model) if reward_model is not None else ()) as pool:
         while state["episode"] < cfg.episodes:
             if state["stage"] == "goal" and state["episode"] >= switch_at:
                 forces = build_learner(cfg, "forces", language=learner.language)

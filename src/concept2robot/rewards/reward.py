@@ -26,8 +26,8 @@ import numpy as np
 import torch
 
 from concept2robot.demos.sthsth import LabelSet, clip_from_frames, load_labels
-from concept2robot.rewards.training import checkpoint_kind, load_classifier
-from concept2robot.sim.record import EpisodeRecord
+from concept2robot.rewards.training import checkpoint_camera, checkpoint_kind, load_classifier
+from concept2robot.sim.record import MAIN_VIEW, EpisodeRecord
 
 __all__ = [
     "FAILED_REWARD",
@@ -41,6 +41,7 @@ __all__ = [
     "REWARD_KINDS",
     "REWARD_TRANSFORMS",
     "convert_rewards",
+    "reward_views",
 ]
 
 FAILED_REWARD = -0.1
@@ -79,13 +80,19 @@ def convert_rewards(rewards: np.ndarray, source: str, target: str, num_classes: 
     return np.where(r < 0, r, transform_probability(np.clip(p, 0.0, 1.0), target, num_classes))
 
 
-def score_unless_failed(records: Sequence[EpisodeRecord], score_videos: Callable, failed_reward: float) -> np.ndarray:
-    """``score_videos(frames, task_ids)`` for the records that did not fail; ``failed_reward`` for the rest."""
+def score_unless_failed(records: Sequence[EpisodeRecord], score_records: Callable, failed_reward: float) -> np.ndarray:
+    """``score_records(records)`` for the records that did not fail; ``failed_reward`` for the rest."""
     rewards = np.full(len(records), failed_reward, dtype=np.float32)
     ok = [i for i, r in enumerate(records) if not r.failed]
     if ok:
-        rewards[ok] = score_videos([records[i].frames for i in ok], [records[i].task_id for i in ok])
+        rewards[ok] = score_records([records[i] for i in ok])
     return rewards
+
+
+def reward_views(reward) -> tuple[str, ...]:
+    """The cameras other than the main one whose videos ``reward`` reads (``EpisodeRecord.views``); the
+    episodes it scores must be filmed from them too (``SimConfig.views``, ``EpisodePool(views=...)``)."""
+    return tuple(getattr(reward, "views", ()))
 
 
 @runtime_checkable
@@ -102,7 +109,8 @@ class VideoClassifierReward:
     the clip length (one frame per equal time segment; a video shorter than the clip repeats
     frames in order, where the reference padded with the last frame, so a 50-frame robot episode
     and a 2-6 s human clip share one time base as in training), short-side resize, centre crop,
-    ImageNet normalisation.
+    ImageNet normalisation. It scores the video of the camera its data set was filmed from
+    (``view``: ``checkpoint_camera``; the front camera's ``record.frames`` unless the data say otherwise).
     """
 
     kind = "video"
@@ -128,6 +136,11 @@ class VideoClassifierReward:
             ckpt, self.device, num_classes=len(self.labels), labels=self.labels, kind=self.kind
         )
         self.num_classes = len(self.labels)
+        self.view = checkpoint_camera(ckpt)
+
+    @property
+    def views(self) -> tuple[str, ...]:
+        return () if self.view == MAIN_VIEW else (self.view,)
 
     def class_index(self, task_id: int) -> int:
         """The classifier output that scores a task: its label-file id."""
@@ -175,7 +188,9 @@ class VideoClassifierReward:
 
     def score(self, records: Sequence[EpisodeRecord]) -> np.ndarray:
         """One reward per record; failed episodes get ``failed_reward`` and are not scored."""
-        return score_unless_failed(records, self.score_videos, self.failed_reward)
+        return score_unless_failed(
+            records, lambda ok: self.score_videos([r.video(self.view) for r in ok], [r.task_id for r in ok]),
+            self.failed_reward)
 
 
 class ImageClassifierReward(VideoClassifierReward):
@@ -224,6 +239,10 @@ class ClassifierEnsembleReward:
     cannot see a put's outcome in a few pixels (``benchmarks/put_probe.py``), while an image member
     at native resolution sees the final state, so their geometric mean needs both the motion and
     the outcome. An image ensemble takes image members only.
+
+    Members may read different cameras (each its ``view``, the camera its data set was filmed from):
+    a classifier of the front view and one of the side view together see motion along the front
+    camera's axis, which the front view alone sees only as a change of size.
     """
 
     def __init__(
@@ -254,34 +273,48 @@ class ClassifierEnsembleReward:
         self.failed_reward = float(failed_reward)
         self.num_classes = len(labels)
 
+    @property
+    def views(self) -> tuple[str, ...]:
+        return tuple(sorted({v for m in self.members for v in m.views}))
+
     def combined_probability(self, probs: np.ndarray) -> np.ndarray:
         """(M, N) member probabilities of each video's task class -> (N,) combined."""
         if self.combine == "geomean":
             return np.exp(np.log(np.maximum(probs, 1e-8)).mean(0))
         return probs.min(0) if self.combine == "min" else probs.mean(0)
 
-    def member_scores(self, frames: Sequence[np.ndarray], task_ids: Sequence[int]) -> np.ndarray:
-        """(M, N) each member's probability of each video's task class. Members that read the same
-        clip (length, size, normalisation) share one preprocessing of each batch."""
-        if len(frames) != len(task_ids):
-            raise ValueError(f"{len(frames)} videos but {len(task_ids)} task ids")
+    def member_scores(self, frames: Sequence[np.ndarray], task_ids: Sequence[int],
+                      views: dict[str, Sequence[np.ndarray]] | None = None) -> np.ndarray:
+        """(M, N) each member's probability of each video's task class. ``frames``: the main camera's
+        videos; ``views``: the same episodes from each other camera a member reads. Members that read
+        the same camera and clip (length, size, normalisation) share one preprocessing of each batch."""
+        by_view = {MAIN_VIEW: frames, **(views or {})}
+        for name, videos in by_view.items():
+            if len(videos) != len(task_ids):
+                raise ValueError(f"{len(videos)} videos from camera {name!r} but {len(task_ids)} task ids")
+        missing = sorted({m.view for m in self.members} - set(by_view))
+        if missing:
+            raise ValueError(f"ensemble members read cameras {missing}, but only {sorted(by_view)} videos were "
+                             "given; score EpisodeRecords filmed from them (EpisodePool(views=reward_views(reward)))")
         idx = np.array([self.members[0].class_index(t) for t in task_ids], dtype=int)
-        out = np.zeros((len(self.members), len(frames)), dtype=np.float32)
+        out = np.zeros((len(self.members), len(task_ids)), dtype=np.float32)
         step = self.members[0].batch_size
-        for start in range(0, len(frames), step):
-            chunk, rows = frames[start : start + step], np.arange(start, min(start + step, len(frames)))
+        for start in range(0, len(task_ids), step):
+            rows = np.arange(start, min(start + step, len(task_ids)))
             clips: dict = {}
             for i, m in enumerate(self.members):
-                if m.clip not in clips:
-                    clips[m.clip] = m.preprocess(chunk)
-                out[i, rows] = m.clip_probabilities(clips[m.clip])[np.arange(len(rows)), idx[rows]]
+                key = (m.view, m.clip)
+                if key not in clips:
+                    clips[key] = m.preprocess(by_view[m.view][start : start + step])
+                out[i, rows] = m.clip_probabilities(clips[key])[np.arange(len(rows)), idx[rows]]
         return out
 
-    def score_videos(self, frames: Sequence[np.ndarray], task_ids: Sequence[int]) -> np.ndarray:
+    def score_videos(self, frames: Sequence[np.ndarray], task_ids: Sequence[int],
+                     views: dict[str, Sequence[np.ndarray]] | None = None) -> np.ndarray:
         """Rewards for raw videos (no failure handling): one per (video, task id) pair."""
         if len(frames) == 0:
             return np.zeros(0, dtype=np.float32)
-        return self.reward_of(self.member_scores(frames, task_ids))
+        return self.reward_of(self.member_scores(frames, task_ids, views))
 
     def reward_of(self, member_probs: np.ndarray) -> np.ndarray:
         """(M, N) member probabilities -> (N,) rewards: combined, then transformed."""
@@ -298,8 +331,9 @@ class ClassifierEnsembleReward:
         members = np.full((len(self.members), len(records)), np.nan, dtype=np.float32)
         ok = [i for i, r in enumerate(records) if not r.failed]
 
-        def score_and_keep(frames, task_ids):
-            probs = self.member_scores(frames, task_ids)
+        def score_and_keep(done: list[EpisodeRecord]):
+            probs = self.member_scores([r.frames for r in done], [r.task_id for r in done],
+                                       {v: [r.video(v) for r in done] for v in self.views})
             members[:, ok] = probs
             return self.reward_of(probs)
 

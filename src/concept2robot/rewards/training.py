@@ -33,6 +33,8 @@ from torch import nn
 
 from concept2robot.demos.sthsth import ClipConfig, LabelSet, SthSthDataset, collate_clips, find_split_file
 from concept2robot.rewards.classifiers import ARCHS, default_clip, is_image_arch, make_classifier
+from concept2robot.demos.generate import dataset_camera
+from concept2robot.sim.record import MAIN_VIEW
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -150,6 +152,21 @@ def check_knows_task(ckpt: str | os.PathLike, task_id: int) -> None:
             f"classifier {ckpt} was not trained on task {task_id} (its {len(trained)} classes: {trained[:12]}"
             f"{' ...' if len(trained) > 12 else ''}); train one whose data set has that task "
             f"(`c2r demos generate --tasks {task_id} ...`, then `c2r classifier train`), or use `--classifier builtin`")
+
+
+def checkpoint_camera(ckpt: str | os.PathLike) -> str:
+    """The camera (``sim.world.CAMERAS`` name) whose view a classifier scores: the one its data set was
+    filmed from. Classifiers trained before cameras were recorded, and on data that does not say (the
+    real Sth-Sth v2), score the main (front) view."""
+    from concept2robot.sim.world import camera_named
+
+    camera = checkpoint_info(ckpt).get("config", {}).get("camera") or MAIN_VIEW
+    try:
+        camera_named(camera)
+    except ValueError as exc:
+        raise CheckpointMismatchError(resolve_checkpoint(ckpt), "camera", camera, "a camera of sim.world.CAMERAS",
+                                      str(exc)) from None
+    return camera
 
 
 def _known_arch(path: Path, data: dict) -> str:
@@ -428,6 +445,7 @@ def _train(
         "val_clips": len(val_ds) if val_ds is not None else 0,
         "init_from": str(init_from) if init_from is not None else None, "plateau_patience": plateau_patience,
         "trained_classes": sorted(c for c in train_ds.class_counts() if c >= 0),  # what its scores mean anything for
+        "camera": dataset_camera(data_dir),  # the view its reward scores (None: the data does not say; the main one)
     }
     model = make_classifier(arch, num_classes=len(labels), **arch_kwargs).to(dev)
     opt = _make_optimizer(optimizer, model.parameters(), lr, weight_decay, momentum)
@@ -447,6 +465,9 @@ def _train(
         _check_fits(out_ckpt, ck, arch, clip, labels, arch_kwargs, "choose another --out, or --restart to start over")
         if ck.get("config", {}).get("optimizer") != optimizer:
             raise CheckpointMismatchError(out_ckpt, "optimizer", ck.get("config", {}).get("optimizer"), optimizer)
+        if ck.get("config", {}).get("camera", config["camera"]) != config["camera"]:
+            raise CheckpointMismatchError(out_ckpt, "camera", ck["config"]["camera"], config["camera"],
+                                          "its data set was filmed from another camera; choose another --out")
         if float(ck.get("config", {}).get("background_weight", 0.0)) != float(background_weight):
             raise CheckpointMismatchError(out_ckpt, "background_weight", ck.get("config", {}).get("background_weight", 0.0),
                                           background_weight, "choose another --out")

@@ -168,6 +168,15 @@ class Executor:
 
         schedule = set(frame_schedule(T, self.render_every).tolist())
         frames, frame_steps = [], []
+        views: dict[str, list[np.ndarray]] = {name: [] for name in w.config.views}
+
+        def film(k: int) -> None:
+            t0 = time.perf_counter()
+            frames.append(w.render())
+            for name, frame in w.render_views().items():
+                views[name].append(frame)
+            frame_steps.append(k)
+            timing.render += time.perf_counter() - t0
         object_poses = np.zeros((T + 1, n_obj, 7))
         contact = np.zeros((T + 1, n_obj), bool)
         finger_contact = np.zeros((T + 1, n_obj), bool)
@@ -191,10 +200,7 @@ class Executor:
         observe(0)
         ee_positions[0] = pos0
         if 0 in schedule:
-            t0 = time.perf_counter()
-            frames.append(w.render())
-            frame_steps.append(0)
-            timing.render += time.perf_counter() - t0
+            film(0)
 
         failed, reason, executed = False, "", 0
         sub = w.config.substeps
@@ -237,10 +243,7 @@ class Executor:
             observe(t + 1)
             executed = t + 1
             if (t + 1) in schedule:
-                t0 = time.perf_counter()
-                frames.append(w.render())
-                frame_steps.append(t + 1)
-                timing.render += time.perf_counter() - t0
+                film(t + 1)
         if failed:  # keep only valid rows; hold the last valid state for the rest
             for arr in (object_poses, contact, finger_contact, held, ee_positions):
                 arr[executed + 1:] = arr[executed]
@@ -256,9 +259,13 @@ class Executor:
         self.timing.add(timing)
         timing_ms = {k: 1000 * v for k, v in vars(timing).items()}
         cam = w.config.camera
+
+        def video(shots: list[np.ndarray]) -> np.ndarray:
+            return np.stack(shots) if shots else np.zeros((0, cam.height, cam.width, 3), np.uint8)
+
         return EpisodeRecord(
             task_id=task_id, seed=seed, action=a.astype(np.float32),
-            frames=np.stack(frames) if frames else np.zeros((0, cam.height, cam.width, 3), np.uint8),
+            frames=video(frames), views={name: video(shots) for name, shots in views.items()},
             frame_steps=np.array(frame_steps, dtype=np.int64), ee_start=start, ee_commanded=plan,
             ee_reached=reached, object_names=names, object_poses=object_poses, contact=contact,
             finger_contact=finger_contact, held=held, ee_positions=ee_positions, failed=failed,

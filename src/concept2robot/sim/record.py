@@ -9,6 +9,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+MAIN_VIEW = "front"  # the camera every task's words refer to; EpisodeRecord.frames is filmed from it
+
 
 @dataclass(eq=False)
 class EpisodeRecord:
@@ -30,6 +32,7 @@ class EpisodeRecord:
     failure_reason: str = ""
     steps_executed: int = 0  # control steps run before the episode ended (T when not failed)
     extras: dict = field(default_factory=dict)  # task-specific state (joint angles of assets, ...)
+    views: dict = field(default_factory=dict)  # other cameras' videos, name -> (K, H, W, 3) uint8 (SimConfig.views)
 
     def __eq__(self, other: object) -> bool:
         """Equal content (wall-clock timings aside): same seed and action give an equal record."""
@@ -42,6 +45,9 @@ class EpisodeRecord:
                 other_extras = {k: v for k, v in theirs.items() if k != "timing_ms"}
                 if mine.keys() != other_extras.keys() or not all(
                         np.array_equal(np.asarray(v), np.asarray(other_extras[k])) for k, v in mine.items()):
+                    return False
+            elif key == "views":
+                if value.keys() != theirs.keys() or not all(np.array_equal(v, theirs[k]) for k, v in value.items()):
                     return False
             elif isinstance(value, np.ndarray):
                 if not np.array_equal(value, theirs):
@@ -57,6 +63,16 @@ class EpisodeRecord:
             return self.object_names.index(name)
         except ValueError:
             raise KeyError(f"episode has no object {name!r}; objects: {list(self.object_names)}") from None
+
+    def video(self, view: str = MAIN_VIEW) -> np.ndarray:
+        """The episode's frames from camera ``view``: the main camera's or one of ``views``."""
+        if view == MAIN_VIEW:
+            return self.frames
+        if view not in self.views:
+            raise ValueError(f"this episode was not filmed from camera {view!r} (it has: {MAIN_VIEW}"
+                             f"{', ' if self.views else ''}{', '.join(self.views)}); run it with "
+                             f"SimConfig(views=({view!r},)), which the learner does for a reward that reads it")
+        return self.views[view]
 
     def positions(self, name: str) -> np.ndarray:
         """(T + 1, 3) positions of one object over the episode."""

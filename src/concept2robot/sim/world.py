@@ -19,8 +19,8 @@ import pybullet as pb
 import pybullet_data
 
 from .cache import write_cached
-
 from .geometry import down_quat
+from .record import MAIN_VIEW
 
 PHYSICS_HZ = 240
 SUBSTEPS = 10
@@ -62,6 +62,23 @@ class CameraConfig:
 
 REFERENCE_CAMERA = CameraConfig(eye=(-0.09, -0.04, 0.89), target=(0.62, 0.01, 0.0))
 
+# Named camera poses. "front" is the camera every task's words refer to ("towards the camera",
+# "behind"); the others film the same episode from elsewhere. "side" stands at the robot's left
+# (+y) and looks across the workspace, so motion along the front camera's axis (world x), which the
+# front view sees only as a change of size and height, crosses its image sideways.
+CAMERAS: dict[str, CameraConfig] = {
+    MAIN_VIEW: CameraConfig(),
+    "side": CameraConfig(eye=(0.5, 1.05, 0.8), target=(0.5, 0.05, 0.05)),
+    "reference": REFERENCE_CAMERA,
+}
+
+
+def camera_named(name: str) -> CameraConfig:
+    """The camera pose called ``name`` (a key of ``CAMERAS``), or a clear error."""
+    if name not in CAMERAS:
+        raise ValueError(f"unknown camera {name!r}; choose one of {sorted(CAMERAS)}")
+    return CAMERAS[name]
+
 # Directions in the camera's view, as world-frame unit vectors (used by task specs).
 CAMERA_LEFT_TO_RIGHT = np.array([0.0, 1.0, 0.0])
 CAMERA_AWAY = np.array([-1.0, 0.0, 0.0])
@@ -80,6 +97,14 @@ class SimConfig:
     table_rgba: tuple[float, float, float, float] = (0.62, 0.5, 0.38, 1.0)
     gui: bool = False
     robot_look: str = "robot"  # "robot", or "hand": frames show the demonstrator's hand in its place
+    views: tuple[str, ...] = ()  # other cameras (``CAMERAS`` names) that film each frame too (``World.render_views``)
+
+    def __post_init__(self) -> None:
+        for name in self.views:
+            camera_named(name)
+            if name == MAIN_VIEW:
+                raise ValueError(f"views lists the other cameras; the main one ({MAIN_VIEW!r}, SimConfig.camera) "
+                                 "always films the episode's frames")
 
 
 @dataclass(frozen=True)
@@ -171,12 +196,15 @@ class World:
         self.grasped: str | None = None
         self.light_direction: tuple[float, float, float] | None = None  # None: PyBullet's default light
         self._backdrop_client: int | None = None
-        self._backdrop: tuple[np.ndarray, np.ndarray] | None = None
+        self._backdrops: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # per view: the table alone, colour + depth
         self._backdrop_table: int | None = None
         self.table_rgba = self.config.table_rgba
         cam = self.config.camera
         self._view = pb.computeViewMatrix(cam.eye, cam.target, [0, 0, 1], physicsClientId=c)
         self._proj = pb.computeProjectionMatrixFOV(cam.fov_deg, cam.width / cam.height, cam.near, cam.far, physicsClientId=c)
+        # the other views share the main camera's lens (fov, size), so a classifier reads them alike
+        self._other_views = {name: pb.computeViewMatrix(camera_named(name).eye, camera_named(name).target, [0, 0, 1],
+                                                        physicsClientId=c) for name in self.config.views}
         self.set_arm(REST_POSE, opening=1.0)
         if self.config.robot_look not in ROBOT_LOOKS:
             raise ValueError(f"robot_look must be one of {ROBOT_LOOKS}, got {self.config.robot_look!r}")
@@ -408,30 +436,30 @@ class World:
         if self._backdrop_table is not None:
             pb.changeVisualShape(self._backdrop_table, -1, rgbaColor=self.table_rgba,
                                  physicsClientId=self._backdrop_client)
-        self._backdrop = None
+        self._backdrops.clear()
 
     def set_camera(self, eye, target, light_direction=None) -> None:
         """Move the camera (demonstrations jitter it) and optionally the light; redraws the backdrop."""
         self._view = pb.computeViewMatrix(list(eye), list(target), [0, 0, 1], physicsClientId=self.client)
         self.light_direction = None if light_direction is None else tuple(float(v) for v in light_direction)
-        self._backdrop = None
+        self._backdrops.clear()
 
     def hide_robot(self) -> None:
         """Move the Panda far below the table: demonstrations are performed by a non-robot hand."""
         pb.resetBasePositionAndOrientation(self.robot, [0, 0, -5], [0, 0, 0, 1], physicsClientId=self.client)
 
-    def _camera_image(self, client: int) -> tuple[np.ndarray, np.ndarray]:
+    def _camera_image(self, client: int, view=None) -> tuple[np.ndarray, np.ndarray]:
         cam = self.config.camera
         light = {} if self.light_direction is None else {"lightDirection": list(self.light_direction)}
         _, _, rgba, depth, _ = pb.getCameraImage(
-            cam.width, cam.height, self._view, self._proj, renderer=pb.ER_TINY_RENDERER,
+            cam.width, cam.height, self._view if view is None else view, self._proj, renderer=pb.ER_TINY_RENDERER,
             flags=pb.ER_NO_SEGMENTATION_MASK, shadow=0, physicsClientId=client, **light,
         )
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(cam.height, cam.width, 4)[:, :, :3]
         return rgb, np.asarray(depth, dtype=np.float32).reshape(cam.height, cam.width)
 
-    def _backdrop_image(self) -> tuple[np.ndarray, np.ndarray]:
-        if self._backdrop is None:
+    def _backdrop_image(self, name: str = MAIN_VIEW) -> tuple[np.ndarray, np.ndarray]:
+        if name not in self._backdrops:
             if self._backdrop_client is None:
                 self._backdrop_client = pb.connect(pb.DIRECT)
                 he = self.config.table_half_extents
@@ -441,8 +469,14 @@ class World:
                                                 physicsClientId=self._backdrop_client),
                     basePosition=[cx, cy, TABLE_TOP_Z - he[2]], physicsClientId=self._backdrop_client,
                 )
-            self._backdrop = self._camera_image(self._backdrop_client)
-        return self._backdrop
+            self._backdrops[name] = self._camera_image(self._backdrop_client, self._other_views.get(name))
+        return self._backdrops[name]
+
+    def _composite(self, name: str = MAIN_VIEW) -> np.ndarray:
+        back_rgb, back_depth = self._backdrop_image(name)
+        rgb, depth = self._camera_image(self.client, self._other_views.get(name))
+        front = depth < back_depth
+        return np.where(front[:, :, None], rgb, back_rgb)
 
     def render(self) -> np.ndarray:
         """RGB uint8 (H, W, 3) from the static camera.
@@ -453,10 +487,15 @@ class World:
         """
         if self.painter is not None:
             self.painter.update()
-        back_rgb, back_depth = self._backdrop_image()
-        rgb, depth = self._camera_image(self.client)
-        front = depth < back_depth
-        return np.where(front[:, :, None], rgb, back_rgb)
+        return self._composite()
+
+    def render_views(self) -> dict[str, np.ndarray]:
+        """The current scene from each of ``config.views``, after :meth:`render` drew the main one.
+
+        Why: a reward may score the episode from a second camera as well (a classifier trained on
+        demonstrations filmed from it); the demonstrator's painted hand is already in place.
+        """
+        return {name: self._composite(name) for name in self.config.views}
 
     def render_direct(self) -> np.ndarray:
         """The same frame drawn in one pass with a visible table (used to check ``render``)."""

@@ -281,6 +281,10 @@ def test_export_keeps_the_rewards_and_the_shipped_classifier_loads(trained, data
     assert set(info["config"]["trained_classes"]) == set(task_ids())  # it knows every registered task
     reward = make_reward("video", ckpt="builtin")
     assert reward.score(records[:2]).shape == (2,)
+    # "builtin-side" names the shipped classifier of the side camera's view, which knows the same tasks
+    side = checkpoint_info("builtin-side")["config"]
+    assert side["camera"] == "side" and set(side["trained_classes"]) == set(task_ids())
+    assert VideoClassifierReward("builtin-side").views == ("side",) and reward.views == ()
 
 
 def test_stage1_refuses_a_classifier_that_never_saw_the_task(trained):

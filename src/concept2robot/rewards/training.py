@@ -86,9 +86,22 @@ def builtin_classifier_path() -> Path:
     return Path(__file__).resolve().parent.parent / "data" / "classifier_80tasks_bg.pt"
 
 
+BUILTIN_SIDE = "builtin-side"  # the shipped classifier of the side camera's view
+
+
+def builtin_side_classifier_path() -> Path:
+    """The shipped classifier of the side view: the builtin fine-tuned for 10 epochs on the same kind of
+    demonstrations filmed from the side camera (``c2r demos generate --camera side``; its ``config``).
+    With the builtin it makes a reward that sees motion along the front camera's axis
+    (``--classifier builtin builtin-side``; docs/stage1-findings.md, session 27)."""
+    return Path(__file__).resolve().parent.parent / "data" / "classifier_80tasks_side.pt"
+
+
 def resolve_checkpoint(path: str | os.PathLike) -> Path:
-    """``"builtin"`` -> the shipped classifier; anything else is a path."""
-    return builtin_classifier_path() if str(path) == BUILTIN else Path(path)
+    """``"builtin"`` / ``"builtin-side"`` -> a shipped classifier; anything else is a path."""
+    if str(path) == BUILTIN:
+        return builtin_classifier_path()
+    return builtin_side_classifier_path() if str(path) == BUILTIN_SIDE else Path(path)
 
 
 def _read_checkpoint(path: str | os.PathLike) -> dict:
@@ -654,7 +667,7 @@ def evaluate_classifier(
     png = None
     if confusion_png and ev["clips"]:
         # next to the checkpoint; the shipped one's goes to the working directory, not into the package
-        beside = Path(BUILTIN) if str(ckpt) == BUILTIN else Path(ckpt)
+        beside = Path(str(ckpt)) if str(ckpt) in (BUILTIN, BUILTIN_SIDE) else Path(ckpt)
         target = Path(confusion_png) if not isinstance(confusion_png, bool) else beside.with_name(f"{beside.stem}_{ds.split}_confusion.png")
         png = str(_confusion_png(target, ev["true"], ev["pred"], labels, f"{Path(ckpt).name} on {ds.split}: top-1 {ev['top1']:.3f}"))
     return {

@@ -31,6 +31,7 @@ import numpy as np
 from limits_probe import REFERENCE_GOALS
 
 OFFSETS = (-0.2, -0.1, 0.0, 0.1, 0.2)  # m along world x: + is towards the camera
+SCALES = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0)  # --scales: factors on the reference goal's displacement
 POLICY_X = (-0.2, -0.1, 0.0, 0.1, 0.2)  # goal x (m) put in place of a policy's own
 
 
@@ -55,6 +56,10 @@ def main() -> None:
     ap.add_argument("--scenes", type=int, default=10, help="held-out test scenes per task and offset")
     ap.add_argument("--policy", default=None, help="a run directory: probe its policy's actions instead")
     ap.add_argument("--checkpoint", choices=["selected", "best", "last"], default="last")
+    ap.add_argument("--scales", action="store_true",
+                    help="instead of shifting the reference goal along x, scale its displacement by each of SCALES: "
+                         "does the reward pay the motion's length (42's predicate needs 10 cm closer, and the box "
+                         "left in place)? Keyed 'scale:<task>'")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "depth_probe.json"))
     args = ap.parse_args()
@@ -77,7 +82,10 @@ def main() -> None:
         probe_policy(args, name, reward, seeds, result, out)
         return
     command = (f"python benchmarks/depth_probe.py --classifier {' '.join(args.classifier)} --tasks {' '.join(map(str, args.tasks))} "
-               f"--scenes {args.scenes}")
+               f"--scenes {args.scenes}" + (" --scales" if args.scales else ""))
+    if args.scales:
+        probe_scales(args, name, reward, seeds, result, out, command)
+        return
     bar = tqdm(total=len(args.tasks) * len(OFFSETS), unit="offset", desc=f"depth probe ({name})")
     with EpisodePool(workers=args.workers, render_every=3, robot_look="robot", goal_only=True, views=args.views) as pool:
         for task in args.tasks:
@@ -100,6 +108,32 @@ def main() -> None:
                       ", ".join(f"{k}: {v['reward']:.3f}" for k, v in rows.items()) +
                       f"; best {best}, bias towards the camera {entry['bias_towards_camera']:+.3f}")
     bar.close()
+
+
+def probe_scales(args, name: str, reward, seeds: list[int], result: dict, out: Path, command: str) -> None:
+    """Each task's reference goal with its displacement (xyz) scaled by each of SCALES."""
+    from concept2robot.envs.pool import EpisodePool, Job
+    from concept2robot.trajectory import TrajectoryModel
+
+    action_dim = TrajectoryModel(goal_only=True).action_dim
+    with EpisodePool(workers=args.workers, render_every=3, robot_look="robot", goal_only=True, views=args.views) as pool:
+        for task in args.tasks:
+            t0 = time.perf_counter()
+            rows = {}
+            for k in SCALES:
+                actions = np.zeros((len(seeds), action_dim), np.float32)
+                actions[:, :7] = REFERENCE_GOALS[task]
+                actions[:, :3] *= k
+                rows[f"x{k:g}"] = outcome(pool.run([Job(task, s, a, keep_frames=True) for s, a in zip(seeds, actions)]),
+                                          reward)
+            best = max(rows, key=lambda key: rows[key]["reward"])
+            entry = {"scales": rows, "best_scale": best, "scenes": len(seeds),
+                     "seconds": round(time.perf_counter() - t0, 1), "command": command}
+            result.setdefault(name, {})[f"scale:{task}"] = entry
+            out.write_text(json.dumps(result, indent=1))
+            print(f"{name} task {task}: reward [success] by scale of the reference goal " +
+                  ", ".join(f"{key}: {v['reward']:.3f} [{v['success']:.2f}]" for key, v in rows.items()) + f"; best {best}",
+                  flush=True)
 
 
 def probe_policy(args, name: str, reward, seeds: list[int], result: dict, out: Path) -> None:

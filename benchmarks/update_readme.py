@@ -236,7 +236,7 @@ def headline_section(s: dict) -> list[str]:
 # session 26, when the forces stage scored on p like the goal stage: they pair against `video_p`, that
 # default's row; `goal_only` has no forces stage and pairs against today's `video`. Rows with fewer
 # common seeds are left to the script.
-PAIRED_ROWS = (("video_p", "video"), ("video", "no_cem"), ("video_p", "no_cem_p"), ("video", "goal_only"),
+PAIRED_ROWS = (("video_p", "video"), ("video", "no_cem"), ("video_p", "no_cem_p"), ("video", "goal_only"), ("video", "video_side"),
                *(("video_p", row) for row in ("video_anchor5", "video_anchor1", "video_handlook", "video_fingers",
                                               "video_gs0", "video_oracle10", "video_sigmoid", "video_log")))
 
@@ -457,7 +457,9 @@ def replay_section(f: dict) -> list[str]:
 def depth_section(f: dict) -> list[str]:
     """depth_probe.json: the reward of each task's straight motion shifted along the camera's axis."""
     rows = [(name, int(task), e) for name, tasks in f.items() for task, e in tasks.items()
-            if not task.startswith("policy:")]
+            if not task.startswith(("policy:", "scale:"))]
+    scaled = [(name, int(key.split(":")[1]), e) for name, tasks in f.items() for key, e in tasks.items()
+              if key.startswith("scale:")]
     policies = [(name, key.split(":")[1], e) for name, tasks in f.items() for key, e in tasks.items()
                 if key.startswith("policy:")]
     commands = sorted({e["command"] for _, _, e in rows})
@@ -475,6 +477,16 @@ def depth_section(f: dict) -> list[str]:
     for name, task, e in sorted(rows, key=lambda r: (r[1], r[0] != "builtin", r[0])):
         cells = [f"{fmt(v['reward'], 3)} ({fmt(v['success'])}/{fmt(v['reference_success'])})" for v in e["offsets"].values()]
         lines.append(f"| {name} | {task} | " + " | ".join(cells) + f" | {e['bias_towards_camera']:+.3f} |")
+    if scaled:
+        factors = list(scaled[0][2]["scales"])
+        lines += ["", "The same reference goals with their displacement scaled (`--scales`): does the reward pay the "
+                  "motion's length? (42's predicate needs the block 10 cm closer and the box left in place; the "
+                  "reference goal carries it 13 cm.) Commands:", ""]
+        lines += [f"    {c}" for c in sorted({e["command"] for _, _, e in scaled})] + [""]
+        lines += ["| classifier | task | " + " | ".join(factors) + " | best |", "|---|---|" + "---|" * (len(factors) + 1)]
+        for name, task, e in sorted(scaled, key=lambda r: (r[1], r[0] != "builtin", r[0])):
+            cells = [f"{fmt(v['reward'], 3)} ({fmt(v['success'])}/{fmt(v['reference_success'])})" for v in e["scales"].values()]
+            lines.append(f"| {name} | {task} | " + " | ".join(cells) + f" | {e['best_scale']} |")
     if not policies:
         return lines + [""]
     xs = [k for k in policies[0][2]["rows"] if k != "own"]

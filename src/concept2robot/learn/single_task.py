@@ -461,7 +461,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
                                  rewards[finite], successes[finite])
                 if refiner is not None:
                     for rec in (rec for rec, ok in zip(records, finite) if ok):
-                        refiner.store.add(None if rec.failed else rec.frames, cfg.task)
+                        refiner.store.add(None if rec.failed else rec.video(reward_model.view), cfg.task)
             state["episode"] += n
             bar.update(n)
             ep = state["episode"]

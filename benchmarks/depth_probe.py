@@ -46,6 +46,35 @@ def outcome(results, reward) -> dict:
             "moved": [round(float(v), 3) for v in moved]}
 
 
+def reference_rows(pool, task: int, seeds: list[int], reward, variants: dict) -> dict:
+    """The task's reference goal on each scene, changed by each of ``variants`` (label -> a function that
+    edits the (N, 350) goal-only actions in place), run and scored: label -> :func:`outcome`."""
+    from concept2robot.envs.pool import Job
+    from concept2robot.trajectory import TrajectoryModel
+
+    rows = {}
+    for label, change in variants.items():
+        actions = np.zeros((len(seeds), TrajectoryModel(goal_only=True).action_dim), np.float32)
+        actions[:, :7] = REFERENCE_GOALS[task]
+        change(actions)
+        rows[label] = outcome(pool.run([Job(task, s, a, keep_frames=True) for s, a in zip(seeds, actions)]), reward)
+    return rows
+
+
+def shifted_along_x(dx: float):
+    """A change of the reference goals: their x moved by ``dx`` m (towards the camera for dx > 0)."""
+    def change(actions: np.ndarray) -> None:
+        actions[:, 0] += dx
+    return change
+
+
+def scaled(k: float):
+    """A change of the reference goals: their displacement (xyz) times ``k``."""
+    def change(actions: np.ndarray) -> None:
+        actions[:, :3] *= k
+    return change
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--classifier", nargs="+", default=["builtin"],
@@ -66,15 +95,13 @@ def main() -> None:
 
     from tqdm import tqdm
 
-    from concept2robot.envs.pool import EpisodePool, Job
+    from concept2robot.envs.pool import EpisodePool
     from concept2robot.learn.single_task import EVAL_SEED_BASE
     from concept2robot.rewards.reward import make_reward, reward_views
-    from concept2robot.trajectory import TrajectoryModel
 
     name = args.name or "+".join("builtin" if c == "builtin" else Path(c).parent.name for c in args.classifier)
     reward = make_reward("video", ckpt=args.classifier)
     args.views = reward_views(reward)
-    action_dim = TrajectoryModel(goal_only=True).action_dim
     seeds = [EVAL_SEED_BASE + i for i in range(args.scenes)]
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() else {}
@@ -86,18 +113,13 @@ def main() -> None:
     if args.scales:
         probe_scales(args, name, reward, seeds, result, out, command)
         return
-    bar = tqdm(total=len(args.tasks) * len(OFFSETS), unit="offset", desc=f"depth probe ({name})")
+    bar = tqdm(total=len(args.tasks), unit="task", desc=f"depth probe ({name})")
+    shifts = {f"{dx:+.1f}": shifted_along_x(dx) for dx in OFFSETS}
     with EpisodePool(workers=args.workers, render_every=3, robot_look="robot", goal_only=True, views=args.views) as pool:
         for task in args.tasks:
             t0 = time.perf_counter()
-            rows = {}
-            for dx in OFFSETS:
-                actions = np.zeros((len(seeds), action_dim), np.float32)
-                actions[:, :7] = REFERENCE_GOALS[task]
-                actions[:, 0] += dx
-                rows[f"{dx:+.1f}"] = outcome(pool.run([Job(task, s, a, keep_frames=True) for s, a in zip(seeds, actions)]),
-                                             reward)
-                bar.update(1)
+            rows = reference_rows(pool, task, seeds, reward, shifts)
+            bar.update(1)
             best = max(rows, key=lambda k: rows[k]["reward"])
             entry = {"offsets": rows, "best_offset": float(best),
                      "bias_towards_camera": round(rows["+0.1"]["reward"] - rows["+0.0"]["reward"], 4),
@@ -112,20 +134,13 @@ def main() -> None:
 
 def probe_scales(args, name: str, reward, seeds: list[int], result: dict, out: Path, command: str) -> None:
     """Each task's reference goal with its displacement (xyz) scaled by each of SCALES."""
-    from concept2robot.envs.pool import EpisodePool, Job
-    from concept2robot.trajectory import TrajectoryModel
+    from concept2robot.envs.pool import EpisodePool
 
-    action_dim = TrajectoryModel(goal_only=True).action_dim
+    scales = {f"x{k:g}": scaled(k) for k in SCALES}
     with EpisodePool(workers=args.workers, render_every=3, robot_look="robot", goal_only=True, views=args.views) as pool:
         for task in args.tasks:
             t0 = time.perf_counter()
-            rows = {}
-            for k in SCALES:
-                actions = np.zeros((len(seeds), action_dim), np.float32)
-                actions[:, :7] = REFERENCE_GOALS[task]
-                actions[:, :3] *= k
-                rows[f"x{k:g}"] = outcome(pool.run([Job(task, s, a, keep_frames=True) for s, a in zip(seeds, actions)]),
-                                          reward)
+            rows = reference_rows(pool, task, seeds, reward, scales)
             best = max(rows, key=lambda key: rows[key]["reward"])
             entry = {"scales": rows, "best_scale": best, "scenes": len(seeds),
                      "seconds": round(time.perf_counter() - t0, 1), "command": command}

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from concept2robot.demos.sthsth import LabelSet, clip_from_frames, load_labels
-from concept2robot.rewards.training import checkpoint_camera, checkpoint_kind, load_classifier
+from concept2robot.rewards.training import checkpoint_kind, load_classifier
 from concept2robot.sim.record import MAIN_VIEW, EpisodeRecord
 
 __all__ = [
@@ -136,7 +136,7 @@ class VideoClassifierReward:
             ckpt, self.device, num_classes=len(self.labels), labels=self.labels, kind=self.kind
         )
         self.num_classes = len(self.labels)
-        self.view = checkpoint_camera(ckpt)
+        self.view = self.model.c2r_camera  # the camera its data set was filmed from
 
     @property
     def views(self) -> tuple[str, ...]:

@@ -32,8 +32,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from concept2robot.demos.sthsth import ClipConfig, LabelSet, SthSthDataset, collate_clips, find_split_file
-from concept2robot.rewards.classifiers import ARCHS, default_clip, is_image_arch, make_classifier
 from concept2robot.demos.generate import dataset_camera
+from concept2robot.rewards.classifiers import ARCHS, default_clip, is_image_arch, make_classifier
 from concept2robot.sim.record import MAIN_VIEW
 
 __all__ = [
@@ -97,11 +97,12 @@ def builtin_side_classifier_path() -> Path:
     return Path(__file__).resolve().parent.parent / "data" / "classifier_80tasks_side.pt"
 
 
+SHIPPED = {BUILTIN: builtin_classifier_path, BUILTIN_SIDE: builtin_side_classifier_path}  # name -> its file
+
+
 def resolve_checkpoint(path: str | os.PathLike) -> Path:
     """``"builtin"`` / ``"builtin-side"`` -> a shipped classifier; anything else is a path."""
-    if str(path) == BUILTIN:
-        return builtin_classifier_path()
-    return builtin_side_classifier_path() if str(path) == BUILTIN_SIDE else Path(path)
+    return SHIPPED[str(path)]() if str(path) in SHIPPED else Path(path)
 
 
 def _read_checkpoint(path: str | os.PathLike) -> dict:
@@ -171,14 +172,17 @@ def checkpoint_camera(ckpt: str | os.PathLike) -> str:
     """The camera (``sim.world.CAMERAS`` name) whose view a classifier scores: the one its data set was
     filmed from. Classifiers trained before cameras were recorded, and on data that does not say (the
     real Sth-Sth v2), score the main (front) view."""
+    return _camera_of(resolve_checkpoint(ckpt), _read_checkpoint(ckpt))
+
+
+def _camera_of(path: Path, data: dict) -> str:
     from concept2robot.sim.world import camera_named
 
-    camera = checkpoint_info(ckpt).get("config", {}).get("camera") or MAIN_VIEW
+    camera = (data.get("config") or {}).get("camera") or MAIN_VIEW
     try:
         camera_named(camera)
     except ValueError as exc:
-        raise CheckpointMismatchError(resolve_checkpoint(ckpt), "camera", camera, "a camera of sim.world.CAMERAS",
-                                      str(exc)) from None
+        raise CheckpointMismatchError(path, "camera", camera, "a camera of sim.world.CAMERAS", str(exc)) from None
     return camera
 
 
@@ -211,7 +215,8 @@ def load_classifier(
 
     ``arch`` / ``num_classes`` / ``labels`` / ``kind`` ("video" or "image") are what the caller
     needs; any disagreement raises :class:`CheckpointMismatchError` naming the field. The model also
-    carries ``c2r_arch``, ``c2r_labels`` (LabelSet) and ``c2r_clip`` for callers that need them.
+    carries ``c2r_arch``, ``c2r_labels`` (LabelSet), ``c2r_clip`` and ``c2r_camera`` (the view it scores,
+    :func:`checkpoint_camera`) for callers that need them.
     """
     path = resolve_checkpoint(ckpt)
     data = _read_checkpoint(path)
@@ -239,6 +244,7 @@ def load_classifier(
     model.c2r_arch = data["arch"]
     model.c2r_labels = LabelSet(tuple(data["labels"]))
     model.c2r_clip = clip
+    model.c2r_camera = _camera_of(path, data)
     return model, clip
 
 
@@ -667,7 +673,7 @@ def evaluate_classifier(
     png = None
     if confusion_png and ev["clips"]:
         # next to the checkpoint; the shipped one's goes to the working directory, not into the package
-        beside = Path(str(ckpt)) if str(ckpt) in (BUILTIN, BUILTIN_SIDE) else Path(ckpt)
+        beside = Path(ckpt)
         target = Path(confusion_png) if not isinstance(confusion_png, bool) else beside.with_name(f"{beside.stem}_{ds.split}_confusion.png")
         png = str(_confusion_png(target, ev["true"], ev["pred"], labels, f"{Path(ckpt).name} on {ds.split}: top-1 {ev['top1']:.3f}"))
     return {

@@ -252,3 +252,7 @@ def test_demonstrations_filmed_from_the_side_do_the_same_motion_and_a_data_set_k
     assert dataset_camera(root) == "side" and dataset_camera(tmp_path) is None  # no data set: does not say
     with pytest.raises(ValueError, match="--camera"):
         generate(root, [93], DemoConfig(per_task=2, workers=1), progress=False)
+    # a pose of one's own: one spelling, so the data set and a second spelling of it agree
+    assert DemoConfig(camera="0.90,0.8,0.8:0.5,0,0.05").camera == "0.9,0.8,0.8:0.5,0,0.05"
+    with pytest.raises(ValueError, match="bad camera pose"):
+        DemoConfig(camera="0.9,0.8:0.5,0,0.05")

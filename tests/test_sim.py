@@ -4,7 +4,7 @@ import pytest
 from concept2robot.commands.bench import tracking_error
 from concept2robot.envs.pool import EpisodePool, Job
 from concept2robot.sim.executor import Executor
-from concept2robot.sim.world import CAMERAS, ObjectSpec, SimConfig, World
+from concept2robot.sim.world import CAMERAS, ObjectSpec, SimConfig, World, camera_name, camera_named
 from concept2robot.trajectory import TrajectoryModel
 
 
@@ -108,6 +108,32 @@ def test_a_second_camera_films_what_that_camera_alone_would_and_leaves_the_main_
         SimConfig(views=("top",))
     with pytest.raises(ValueError, match="always films"):
         SimConfig(views=("front",))
+
+
+def test_a_camera_pose_of_ones_own_is_its_own_name_and_films_like_a_main_camera_there():
+    """``EYE:TARGET`` names a pose that is not in ``CAMERAS``; one spelling per pose, bad poses refused."""
+    pose = camera_named("0.90,0.8,0.8:0.5,0,0.05")
+    assert pose.eye == (0.9, 0.8, 0.8) and pose.target == (0.5, 0.0, 0.05) and pose.fov_deg == CAMERAS["front"].fov_deg
+    name = camera_name("0.90,0.8,0.80:0.5,0.0,0.05")
+    assert name == "0.9,0.8,0.8:0.5,0,0.05" and camera_name(name) == name and camera_name("side") == "side"
+    for bad, why in (("1,2:0,0,0", "three coordinates"), ("1,1,1:1,1,1", "same point"), ("0.5,0,1:0.5,0,0", "straight down"),
+                     ("1,0,1:0,0,0:40", "one colon"), ("1,nan,1:0,0,0", "finite"), ("1,a,1:0,0,0", "bad camera pose")):
+        with pytest.raises(ValueError, match=why):
+            camera_named(bad)
+    with pytest.raises(ValueError, match="write the camera"):
+        SimConfig(views=("0.90,0.8,0.8:0.5,0,0.05",))  # views hold the one spelling
+    from concept2robot.tasks.registry import get_task
+    from concept2robot.tasks.runtime import TaskInstance
+
+    pictures = []
+    for config in (SimConfig(views=(name,)), SimConfig(camera=pose), SimConfig()):
+        w = World(config)
+        TaskInstance(get_task(86), w).reset(3)
+        main = w.render()
+        pictures.append(w.render_views().get(name, main))
+        w.close()
+    np.testing.assert_array_equal(pictures[0], pictures[1])
+    assert (np.abs(pictures[0].astype(int) - pictures[2].astype(int)).sum(-1) > 30).mean() > 0.2  # not the front view
 
 
 def test_pool_is_deterministic_across_workers():

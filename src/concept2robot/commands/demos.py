@@ -28,7 +28,9 @@ def register(sub) -> None:
                         "little elsewhere and earlier or later (kept only if the task's predicate holds), so the "
                         "classifier learns the outcome, not one script's motion")
     g.add_argument("--camera", default="front",
-                   help="the camera pose the clips are filmed from (sim.world.CAMERAS: front, side, reference); "
+                   help="the camera pose the clips are filmed from: a name (sim.world.CAMERAS: front, side, "
+                        "reference) or a pose of your own, EYE:TARGET in metres (e.g. "
+                        "0.9,0.8,0.8:0.5,0,0.05); "
                         "a classifier trained on them scores the robot's episodes from that camera, e.g. "
                         "`--classifier builtin SIDE.pt` scores each episode from the front and the side")
     g.add_argument("--workers", type=int, default=2)

@@ -50,7 +50,8 @@ class DemoConfig:
     motion_variety: bool = False  # vary each demonstration's key poses (varied_motion): which via-points it
     # passes, detours, where and when each key pose is reached. False: every demonstration follows its
     # task's script, varied only in speed (the data of the shipped classifier)
-    camera: str = MAIN_VIEW  # the camera pose (sim.world.CAMERAS) the clips are filmed from, jittered;
+    camera: str = MAIN_VIEW  # the camera pose the clips are filmed from, jittered: a sim.world.CAMERAS name
+    # or a pose of one's own, EYE:TARGET (sim.world.camera_named);
     # a classifier trained on them scores the robot's episodes from the same camera
 
     def __post_init__(self) -> None:
@@ -59,9 +60,9 @@ class DemoConfig:
             raise ValueError(f"near_miss_turn must be degrees with 0 < low <= high <= 180, got {self.near_miss_turn}")
         if self.near_miss_raise is not None and not 0.0 <= self.near_miss_raise[0] <= self.near_miss_raise[1] <= 1.0:
             raise ValueError(f"near_miss_raise must be metres with 0 <= low <= high <= 1, got {self.near_miss_raise}")
-        from ..sim.world import camera_named
+        from ..sim.world import camera_name
 
-        camera_named(self.camera)
+        object.__setattr__(self, "camera", camera_name(self.camera))  # one spelling per camera
 
     @property
     def style(self) -> dict:

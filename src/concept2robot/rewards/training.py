@@ -182,7 +182,7 @@ def _camera_of(path: Path, data: dict) -> str:
     try:
         camera_named(camera)
     except ValueError as exc:
-        raise CheckpointMismatchError(path, "camera", camera, "a camera of sim.world.CAMERAS", str(exc)) from None
+        raise CheckpointMismatchError(path, "camera", camera, "a sim.world.CAMERAS name or an EYE:TARGET pose", str(exc)) from None
     return camera
 
 

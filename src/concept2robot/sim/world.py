@@ -73,11 +73,48 @@ CAMERAS: dict[str, CameraConfig] = {
 }
 
 
+CAMERA_POSE_FORMAT = "EYE:TARGET in metres, e.g. 0.9,0.8,0.8:0.5,0,0.05"
+
+
 def camera_named(name: str) -> CameraConfig:
-    """The camera pose called ``name`` (a key of ``CAMERAS``), or a clear error."""
-    if name not in CAMERAS:
-        raise ValueError(f"unknown camera {name!r}; choose one of {sorted(CAMERAS)}")
-    return CAMERAS[name]
+    """The camera pose ``name`` names: a key of ``CAMERAS``, or a pose of one's own written
+    ``EYE:TARGET`` (metres in the world frame), or a clear error. Every camera has the main one's lens
+    (field of view, image size), so that a classifier reads each view alike.
+
+    Why a pose is a string: a camera travels by name through data sets (``camera.json``), classifier
+    checkpoints (``config.camera``) and ``SimConfig.views``, so a pose of one's own is its own name.
+    """
+    if name in CAMERAS:
+        return CAMERAS[name]
+    if ":" not in str(name):
+        raise ValueError(f"unknown camera {name!r}; choose one of {sorted(CAMERAS)} or write a pose as "
+                         f"{CAMERA_POSE_FORMAT}")
+    parts = str(name).split(":")
+    try:
+        if len(parts) != 2:
+            raise ValueError("it needs an eye and a target, one colon between them")
+        eye, target = (tuple(float(v) for v in part.split(",")) for part in parts)
+        if len(eye) != 3 or len(target) != 3:
+            raise ValueError("the eye and the target need three coordinates each")
+        if not np.all(np.isfinite([*eye, *target])):
+            raise ValueError("every number must be finite")
+        if np.linalg.norm(np.subtract(eye, target)) < 1e-3:
+            raise ValueError("the eye and the target are the same point")
+        if np.linalg.norm(np.subtract(eye, target)[:2]) < 1e-3:
+            raise ValueError("the camera looks straight down; the image's up (world z) is then undefined")
+    except ValueError as exc:
+        raise ValueError(f"bad camera pose {name!r}: {exc}; write it as {CAMERA_POSE_FORMAT}") from None
+    return CameraConfig(eye=eye, target=target)
+
+
+def camera_name(name: str) -> str:
+    """The one spelling of a camera: a ``CAMERAS`` key as it is, a pose of one's own rewritten with
+    plain numbers (``0.90,0.8,0.8:...`` and ``0.9,0.8,0.8:...`` are one camera), so that a data set,
+    its classifier and the views a reward asks for agree on it."""
+    if name in CAMERAS:
+        return name
+    cam = camera_named(name)
+    return ":".join(",".join(f"{v:g}" for v in xyz) for xyz in (cam.eye, cam.target))
 
 # Directions in the camera's view, as world-frame unit vectors (used by task specs).
 CAMERA_LEFT_TO_RIGHT = np.array([0.0, 1.0, 0.0])
@@ -101,7 +138,8 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         for name in self.views:
-            camera_named(name)
+            if camera_name(name) != name:
+                raise ValueError(f"views: write the camera {name!r} as {camera_name(name)!r} (sim.world.camera_name)")
             if name == MAIN_VIEW:
                 raise ValueError(f"views lists the other cameras; the main one ({MAIN_VIEW!r}, SimConfig.camera) "
                                  "always films the episode's frames")

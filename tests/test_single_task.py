@@ -67,8 +67,10 @@ def test_train_resume_eval(tmp_path, capsys):
     for r in rows:
         cube = r["objects"]["cube"]
         assert len(r["goal"]) == 7 and len(cube["displacement"]) == 3 and isinstance(cube["held_at_end"], bool)
-        # 87's predicate needs the cube held and moved more than 10 cm left (-y)
-        assert not r["success"] or (cube["held_at_end"] and cube["displacement"][1] < -0.1)
+        assert cube["max_rise"] >= max(cube["displacement"][2], 0.0) - 1e-4  # the end is one of the heights
+        # 87's predicate needs the cube held, moved more than 10 cm left (-y) and never lifted 3 cm
+        assert not r["success"] or (cube["held_at_end"] and cube["displacement"][1] < -0.1
+                                    and cube["max_rise"] < 0.03)
     # scene by scene (benchmarks/cem_probe.py): the per-episode record agrees with the summary, and the
     # actor-only actions are the actor's deterministic ones on those scenes
     scenes = InitialScenes(45)

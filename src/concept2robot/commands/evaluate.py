@@ -45,8 +45,9 @@ def cmd_eval(args) -> int:
         ref = res["reference_success_rate"]
         ref_text = "" if ref is None else f"; by the reference implementation's looser predicate {ref:.2f}"
         for row in res.get("per_episode", []):
-            moved = ", ".join(f"{name} moved {[round(v * 100, 1) for v in o['displacement']]} cm"
-                              f"{' (held)' if o['held_at_end'] else ''}" for name, o in row["objects"].items())
+            moved = ", ".join(f"{name} moved {[round(v * 100, 1) for v in o['displacement']]} cm, rose at most "
+                              f"{o['max_rise'] * 100:.1f} cm{' (held)' if o['held_at_end'] else ''}"
+                              for name, o in row["objects"].items())
             print(f"  seed {row['seed']}: {'success' if row['success'] else 'failure'}; {moved}; "
                   f"goal {row['goal']}")
         print(f"task {task}: success {res['success_rate']:.2f} over {res['episodes']} episodes "

@@ -258,10 +258,13 @@ class InitialScenes:
 
 
 def object_outcomes(record) -> dict:
-    """What an episode did to each tracked object: {name: {displacement [x, y, z] m, held_at_end}}."""
+    """What an episode did to each tracked object: {name: {displacement [x, y, z] m, max_rise m (its
+    highest point above where it started: a drag that lifts shows here, not in the displacement),
+    held_at_end}}."""
     from ..tasks import predicates as P
 
     return {name: {"displacement": [round(float(v), 4) for v in P.displacement(record, name)],
+                   "max_rise": round(P.max_height_gain(record, name), 4),
                    "held_at_end": P.held_at_end(record, name)} for name in record.object_names}
 
 
@@ -271,7 +274,8 @@ def evaluate_policy(learner: DDPGCEM, task: int, episodes: int, pool, scenes: In
     """Success rate (and mean reward) of the deterministic policy on fixed held-out seeds.
 
     ``per_episode``: also return ``per_episode`` = {seeds, success, reference_success, reward (lists),
-    objects (per episode: each tracked object's displacement in m and whether it is held at the end),
+    objects (per episode: each tracked object's displacement and highest rise in m and whether it is
+    held at the end),
     actions (E, A) array}, for scene-by-scene comparisons of two policies or two ways of acting on the
     same scenes, and to see how a policy fails (which way it moved what).
 

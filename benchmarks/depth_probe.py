@@ -98,8 +98,9 @@ def main() -> None:
     from concept2robot.envs.pool import EpisodePool
     from concept2robot.learn.single_task import EVAL_SEED_BASE
     from concept2robot.rewards.reward import make_reward, reward_views
+    from concept2robot.rewards.training import SHIPPED
 
-    name = args.name or "+".join("builtin" if c == "builtin" else Path(c).parent.name for c in args.classifier)
+    name = args.name or "+".join(c if c in SHIPPED else Path(c).parent.name for c in args.classifier)
     reward = make_reward("video", ckpt=args.classifier)
     args.views = reward_views(reward)
     seeds = [EVAL_SEED_BASE + i for i in range(args.scenes)]

@@ -20,6 +20,8 @@ Interrupted runs resume from their last checkpoint when the command is repeated.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import fcntl
 import json
 import time
 from pathlib import Path
@@ -85,6 +87,18 @@ def run_cpu_seconds(summary: dict, leg_wall_seconds: float) -> tuple[float, str]
     if "cpu_hours" in summary:
         return summary["cpu_hours"] * 3600, "process"
     return 2 * (summary.get("wall_hours", 0.0) * 3600 or leg_wall_seconds), "wall_x2"
+
+
+@contextlib.contextmanager
+def results_lock(out: Path):
+    """Hold an exclusive lock on ``out``'s lock file (``out`` + ``.lock``) for one read-merge-write."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(out.with_name(out.name + ".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 def main() -> None:
@@ -209,39 +223,44 @@ def main() -> None:
                 print(f"task {task} {key} seed {seed}: final {finals[str(seed)]} (best {bests[str(seed)]})", flush=True)
                 # Another command may have written other seeds of this row since this one started (two
                 # benches on one task at once): keep theirs, and add this seed's processor time to theirs.
-                result = json.loads(out.read_text()) if out.exists() else {}
-                fresh = result.get(str(task), {}).get(key, {})
-                if fresh.get("settings") == settings:
-                    cpu_seconds = fresh.get("cpu_hours", 0.0) * 3600
-                    for mine, name in ((finals, "per_seed"), (bests, "best_per_seed"), (curves, "curves"),
-                                       (fidelity, "own_episodes"), (references, "reference_per_seed"),
-                                       (selected, "selected_per_seed"), (code, "code_per_seed"),
-                                       (classifiers, "classifier_per_seed"), (commands, "command_per_seed"),
-                                       (cpu_measure, "cpu_measure_per_seed")):
-                        mine.update({s: v for s, v in fresh.get(name, {}).items() if s != str(seed)})
-                cpu_seconds += seconds
-                # written after every seed: a command killed part-way keeps the seeds it finished
-                entry = {
-                    "success": float(np.mean(list(finals.values()))), "best_success": float(np.mean(list(bests.values()))),
-                    "per_seed": finals, "best_per_seed": bests, "episodes": args.episodes,
-                    # processor time of the runs, summed over seeds (run_cpu_seconds)
-                    "cpu_hours": round(cpu_seconds / 3600, 3), "curves": curves, "own_episodes": fidelity,
-                    "overrides": overrides, "settings": settings,
-                    "command": command, "command_per_seed": commands,
-                }
-                entry["code_per_seed"] = code  # the commit each seed's run trained with (seeds run before
-                # this was recorded have none)
-                if classifiers:  # rows moved under a plain key kept their first seeds' full-precision original
-                    entry["classifier_per_seed"] = classifiers
-                entry["cpu_measure_per_seed"] = cpu_measure
-                if selected:
-                    entry["selected_per_seed"] = selected
-                    entry["selected_success"] = float(np.mean(list(selected.values())))
-                if references:  # the reference implementation's looser predicate on the same final evaluation
-                    entry["reference_per_seed"] = references
-                    entry["reference_success"] = float(np.mean(list(references.values())))
-                result.setdefault(str(task), {})[key] = entry
-                out.write_text(json.dumps(result, indent=1))
+                # Under a lock: two benches that finish at once would otherwise both read the file before
+                # either wrote it, and the second write would drop the first one's seed.
+                with results_lock(out):
+                    result = json.loads(out.read_text()) if out.exists() else {}
+                    fresh = result.get(str(task), {}).get(key, {})
+                    if fresh.get("settings") == settings:
+                        cpu_seconds = fresh.get("cpu_hours", 0.0) * 3600
+                        for mine, name in ((finals, "per_seed"), (bests, "best_per_seed"), (curves, "curves"),
+                                           (fidelity, "own_episodes"), (references, "reference_per_seed"),
+                                           (selected, "selected_per_seed"), (code, "code_per_seed"),
+                                           (classifiers, "classifier_per_seed"), (commands, "command_per_seed"),
+                                           (cpu_measure, "cpu_measure_per_seed")):
+                            mine.update({s: v for s, v in fresh.get(name, {}).items() if s != str(seed)})
+                    cpu_seconds += seconds
+                    # written after every seed: a command killed part-way keeps the seeds it finished
+                    entry = {
+                        "success": float(np.mean(list(finals.values()))), "best_success": float(np.mean(list(bests.values()))),
+                        "per_seed": finals, "best_per_seed": bests, "episodes": args.episodes,
+                        # processor time of the runs, summed over seeds (run_cpu_seconds)
+                        "cpu_hours": round(cpu_seconds / 3600, 3), "curves": curves, "own_episodes": fidelity,
+                        "overrides": overrides, "settings": settings,
+                        "command": command, "command_per_seed": commands,
+                    }
+                    entry["code_per_seed"] = code  # the commit each seed's run trained with (seeds run before
+                    # this was recorded have none)
+                    if classifiers:  # rows moved under a plain key kept their first seeds' full-precision original
+                        entry["classifier_per_seed"] = classifiers
+                    entry["cpu_measure_per_seed"] = cpu_measure
+                    if selected:
+                        entry["selected_per_seed"] = selected
+                        entry["selected_success"] = float(np.mean(list(selected.values())))
+                    if references:  # the reference implementation's looser predicate on the same final evaluation
+                        entry["reference_per_seed"] = references
+                        entry["reference_success"] = float(np.mean(list(references.values())))
+                    result.setdefault(str(task), {})[key] = entry
+                    partial = out.with_name(out.name + ".partial")  # replaced in one step: a reader never
+                    partial.write_text(json.dumps(result, indent=1))  # sees half a file
+                    partial.replace(out)
             print(f"task {task} {key}: success {entry['success']:.2f} over seeds {sorted(finals)}", flush=True)
 
 

@@ -269,3 +269,28 @@ def test_benchmark_rows_record_the_forces_transform_they_ran():
     assert "forces_reward_transform" not in default_settings("success")
     assert forces_setting(SingleTaskConfig(task=93, forces_reward_transform="prob")) == {}
     assert forces_setting(SingleTaskConfig(task=93, reward_transform="log")) == {}
+
+
+def test_benchmark_results_lock_makes_two_writers_take_turns(tmp_path):
+    """Two benches finishing at once each read-merge-write the results file under results_lock: the
+    second waits for the first to let go, so neither drops the other's seed."""
+    import sys
+    import threading
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    from single_task_bench import results_lock
+
+    out = tmp_path / "results" / "single_task.json"
+    entered = threading.Event()
+
+    def second_writer():
+        with results_lock(out):
+            entered.set()
+
+    with results_lock(out):
+        waiting = threading.Thread(target=second_writer)
+        waiting.start()
+        assert not entered.wait(0.3)  # blocked while the first holds the lock
+    assert entered.wait(5.0)  # and in as soon as it is released
+    waiting.join()

@@ -23,6 +23,7 @@ from concept2robot.rewards.reward import (
     transform_probability,
 )
 from concept2robot.rewards.training import (
+    CORNER_CAMERA,
     CheckpointMismatchError,
     builtin_classifier_path,
     checkpoint_info,
@@ -285,6 +286,10 @@ def test_export_keeps_the_rewards_and_the_shipped_classifier_loads(trained, data
     side = checkpoint_info("builtin-side")["config"]
     assert side["camera"] == "side" and set(side["trained_classes"]) == set(task_ids())
     assert VideoClassifierReward("builtin-side").views == ("side",) and reward.views == ()
+    # "builtin-corner": the same for a camera of one's own, named by its pose
+    corner = checkpoint_info("builtin-corner")["config"]
+    assert corner["camera"] == CORNER_CAMERA and set(corner["trained_classes"]) == set(task_ids())
+    assert VideoClassifierReward("builtin-corner").views == (CORNER_CAMERA,)
 
 
 def test_stage1_refuses_a_classifier_that_never_saw_the_task(trained):

@@ -97,11 +97,24 @@ def builtin_side_classifier_path() -> Path:
     return Path(__file__).resolve().parent.parent / "data" / "classifier_80tasks_side.pt"
 
 
-SHIPPED = {BUILTIN: builtin_classifier_path, BUILTIN_SIDE: builtin_side_classifier_path}  # name -> its file
+BUILTIN_CORNER = "builtin-corner"  # the shipped classifier of a camera at the table's front-left corner
+CORNER_CAMERA = "1,0.65,0.7:0.5,0.05,0.05"  # its pose (sim.world.camera_named): eye:target in metres
+
+
+def builtin_corner_classifier_path() -> Path:
+    """The shipped classifier of the corner camera's view (``CORNER_CAMERA``), made as ``builtin-side``
+    was: it sees both the front camera's axis and the pulls' axis at an angle, where the side camera
+    sees the pulls along its own axis (``--classifier builtin builtin-corner``; docs/stage1-findings.md,
+    session 28)."""
+    return Path(__file__).resolve().parent.parent / "data" / "classifier_80tasks_corner.pt"
+
+
+SHIPPED = {BUILTIN: builtin_classifier_path, BUILTIN_SIDE: builtin_side_classifier_path,
+           BUILTIN_CORNER: builtin_corner_classifier_path}  # name -> its file
 
 
 def resolve_checkpoint(path: str | os.PathLike) -> Path:
-    """``"builtin"`` / ``"builtin-side"`` -> a shipped classifier; anything else is a path."""
+    """A ``SHIPPED`` name (``"builtin"``, ``"builtin-side"``, ``"builtin-corner"``) -> its file; anything else is a path."""
     return SHIPPED[str(path)]() if str(path) in SHIPPED else Path(path)
 
 

@@ -91,14 +91,12 @@ def run_cpu_seconds(summary: dict, leg_wall_seconds: float) -> tuple[float, str]
 
 @contextlib.contextmanager
 def results_lock(out: Path):
-    """Hold an exclusive lock on ``out``'s lock file (``out`` + ``.lock``) for one read-merge-write."""
+    """Hold an exclusive lock on ``out``'s lock file (``out`` + ``.lock``) for one read-merge-write
+    (closing the file lets go of it)."""
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(out.with_name(out.name + ".lock"), "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
+        yield
 
 
 def main() -> None:

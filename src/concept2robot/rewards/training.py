@@ -74,6 +74,19 @@ def _save_atomic(obj: dict, path: Path) -> None:
 
 
 BUILTIN = "builtin"  # the name that stands for the classifier shipped with the package
+BUILTIN_SIDE = "builtin-side"  # the shipped classifier of the side camera's view
+BUILTIN_CORNER = "builtin-corner"  # the shipped classifier of a camera at the table's front-left corner
+CORNER_CAMERA = "1,0.65,0.7:0.5,0.05,0.05"  # its pose (sim.world.camera_named): eye:target in metres
+
+# Each shipped name -> its file in the package's data folder; how each was made is in its ``config``.
+# builtin-side and builtin-corner are the builtin fine-tuned for 10 epochs on the same kind of
+# demonstrations filmed from that camera (``c2r demos generate --camera ...``); with the builtin each makes
+# a reward that sees motion along the front camera's axis (``--classifier builtin builtin-side``;
+# docs/stage1-findings.md, sessions 27-28). The corner one also sees the pulls' axis at an angle, which
+# the side camera looks along.
+SHIPPED = {BUILTIN: "classifier_80tasks_bg.pt", BUILTIN_SIDE: "classifier_80tasks_side.pt",
+           BUILTIN_CORNER: "classifier_80tasks_corner.pt"}
+SHIPPED_DIR = Path(__file__).resolve().parent.parent / "data"
 
 
 def builtin_classifier_path() -> Path:
@@ -83,39 +96,12 @@ def builtin_classifier_path() -> Path:
     fooled at once (measured with `c2r demo --train-classifier`), and nothing can be downloaded.
     Why all 80 classes: the motions that fool a 20-class reward (throwing the held object, dropping
     it) are classes of their own here, so they take the probability away from the task's class."""
-    return Path(__file__).resolve().parent.parent / "data" / "classifier_80tasks_bg.pt"
-
-
-BUILTIN_SIDE = "builtin-side"  # the shipped classifier of the side camera's view
-
-
-def builtin_side_classifier_path() -> Path:
-    """The shipped classifier of the side view: the builtin fine-tuned for 10 epochs on the same kind of
-    demonstrations filmed from the side camera (``c2r demos generate --camera side``; its ``config``).
-    With the builtin it makes a reward that sees motion along the front camera's axis
-    (``--classifier builtin builtin-side``; docs/stage1-findings.md, session 27)."""
-    return Path(__file__).resolve().parent.parent / "data" / "classifier_80tasks_side.pt"
-
-
-BUILTIN_CORNER = "builtin-corner"  # the shipped classifier of a camera at the table's front-left corner
-CORNER_CAMERA = "1,0.65,0.7:0.5,0.05,0.05"  # its pose (sim.world.camera_named): eye:target in metres
-
-
-def builtin_corner_classifier_path() -> Path:
-    """The shipped classifier of the corner camera's view (``CORNER_CAMERA``), made as ``builtin-side``
-    was: it sees both the front camera's axis and the pulls' axis at an angle, where the side camera
-    sees the pulls along its own axis (``--classifier builtin builtin-corner``; docs/stage1-findings.md,
-    session 28)."""
-    return Path(__file__).resolve().parent.parent / "data" / "classifier_80tasks_corner.pt"
-
-
-SHIPPED = {BUILTIN: builtin_classifier_path, BUILTIN_SIDE: builtin_side_classifier_path,
-           BUILTIN_CORNER: builtin_corner_classifier_path}  # name -> its file
+    return SHIPPED_DIR / SHIPPED[BUILTIN]
 
 
 def resolve_checkpoint(path: str | os.PathLike) -> Path:
     """A ``SHIPPED`` name (``"builtin"``, ``"builtin-side"``, ``"builtin-corner"``) -> its file; anything else is a path."""
-    return SHIPPED[str(path)]() if str(path) in SHIPPED else Path(path)
+    return SHIPPED_DIR / SHIPPED[str(path)] if str(path) in SHIPPED else Path(path)
 
 
 def _read_checkpoint(path: str | os.PathLike) -> dict:

@@ -2,7 +2,7 @@
 task, shifted towards (+x) or away from (-x) the camera, scored by a classifier.
 
     .venv/bin/python benchmarks/depth_probe.py --classifier builtin [--tasks 40 42 ...] [--scenes 10]
-    .venv/bin/python benchmarks/depth_probe.py --classifier builtin --policy runs/bench_single/86_video_s3 [--checkpoint last]
+    .venv/bin/python benchmarks/depth_probe.py --classifier builtin --policy runs/bench_single/86_video_s3 [--checkpoint last] [--scales]
 
 Why: stage-1 policies with forces fail by adding a large component along the camera's axis to the
 right motion (42 carries the block 16-28 cm towards the camera, 86 seed 3 pulls 38 deg towards it).
@@ -18,6 +18,9 @@ Results go to benchmarks/results/depth_probe.json, keyed by classifier name and 
 are, then with the goal's x set to each of POLICY_X (m, the start-relative goal). If the reward pays the
 policy's own off-line x more than an x that meets the predicate, a better optimiser of this reward
 would not fix the failure: the reward limits it. Keyed ``policy:<run name>:<checkpoint>`` and classifier.
+With ``--scales`` as well, the policy's goal keeps its direction and has its horizontal displacement (x, y)
+scaled by each of POLICY_SCALES, its forces unchanged: does the reward pay the policy's own carry more than
+the same carry made long enough to meet the predicate? Keyed ``policy_scale:<run name>:<checkpoint>``.
 """
 from __future__ import annotations
 
@@ -33,6 +36,7 @@ from limits_probe import REFERENCE_GOALS
 OFFSETS = (-0.2, -0.1, 0.0, 0.1, 0.2)  # m along world x: + is towards the camera
 SCALES = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0)  # --scales: factors on the reference goal's displacement
 POLICY_X = (-0.2, -0.1, 0.0, 0.1, 0.2)  # goal x (m) put in place of a policy's own
+POLICY_SCALES = (0.75, 1.25, 1.5, 1.75)  # --policy --scales: factors on the policy goal's horizontal displacement
 
 
 def outcome(results, reward) -> dict:
@@ -88,7 +92,8 @@ def main() -> None:
     ap.add_argument("--scales", action="store_true",
                     help="instead of shifting the reference goal along x, scale its displacement by each of SCALES: "
                          "does the reward pay the motion's length (42's predicate needs 10 cm closer, and the box "
-                         "left in place)? Keyed 'scale:<task>'")
+                         "left in place)? Keyed 'scale:<task>'. With --policy: scale the policy goal's horizontal "
+                         "displacement by each of POLICY_SCALES instead")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "depth_probe.json"))
     args = ap.parse_args()
@@ -153,7 +158,8 @@ def probe_scales(args, name: str, reward, seeds: list[int], result: dict, out: P
 
 
 def probe_policy(args, name: str, reward, seeds: list[int], result: dict, out: Path) -> None:
-    """The policy's own actions, then the same with the goal's x replaced by each of POLICY_X."""
+    """The policy's own actions, then the same with the goal's x replaced by each of POLICY_X (or, with
+    --scales, its horizontal displacement scaled by each of POLICY_SCALES)."""
     from concept2robot.envs.pool import EpisodePool, Job
     from concept2robot.learn.single_task import InitialScenes, load_policy
 
@@ -166,20 +172,23 @@ def probe_policy(args, name: str, reward, seeds: list[int], result: dict, out: P
     rows = {}
     with EpisodePool(workers=args.workers, render_every=3, robot_look="robot", goal_only=learner.config.goal_only,
                      views=args.views) as pool:
-        for x in (None, *POLICY_X):
+        for v in (None, *(POLICY_SCALES if args.scales else POLICY_X)):
             a = actions.copy()
-            if x is not None:
-                a[:, 0] = x
-            rows["own" if x is None else f"{x:+.1f}"] = outcome(pool.run([Job(task, s, q, keep_frames=True)
-                                                                          for s, q in zip(seeds, a)]), reward)
+            if v is not None and args.scales:
+                a[:, :2] *= v
+            elif v is not None:
+                a[:, 0] = v
+            key = "own" if v is None else (f"x{v:g}" if args.scales else f"{v:+.1f}")
+            rows[key] = outcome(pool.run([Job(task, s, q, keep_frames=True) for s, q in zip(seeds, a)]), reward)
     best = max(rows, key=lambda k: rows[k]["reward"])
     meets = [k for k in rows if k != "own" and rows[k]["success"] >= 0.8]
     entry = {"task": task, "goal": [round(float(v), 3) for v in np.mean(actions[:, :7], 0)], "rows": rows,
              "best": best, "best_meeting_predicate": max(meets, key=lambda k: rows[k]["reward"]) if meets else None,
              "scenes": len(seeds), "seconds": round(time.perf_counter() - t0, 1),
              "command": f"python benchmarks/depth_probe.py --classifier {' '.join(args.classifier)} --policy {args.policy} "
-                        f"--checkpoint {args.checkpoint} --scenes {args.scenes}"}
-    result.setdefault(name, {})[f"policy:{Path(args.policy).name}:{args.checkpoint}"] = entry
+                        f"--checkpoint {args.checkpoint} --scenes {args.scenes}" + (" --scales" if args.scales else "")}
+    kind = "policy_scale" if args.scales else "policy"
+    result.setdefault(name, {})[f"{kind}:{Path(args.policy).name}:{args.checkpoint}"] = entry
     out.write_text(json.dumps(result, indent=1))
     print(f"{name} {Path(args.policy).name} ({args.checkpoint}, goal x {entry['goal'][0]:+.2f}): " +
           ", ".join(f"{k}: {v['reward']:.3f} ({v['success']:.2f})" for k, v in rows.items()) + f"; best {best}")

@@ -17,7 +17,9 @@ Results go to benchmarks/results/depth_probe.json, keyed by classifier name and 
 ``--policy RUN``: a trained policy's own actions instead (actor + CEM, goal and forces), first as they
 are, then with the goal's x set to each of POLICY_X (m, the start-relative goal). If the reward pays the
 policy's own off-line x more than an x that meets the predicate, a better optimiser of this reward
-would not fix the failure: the reward limits it. Keyed ``policy:<run name>:<checkpoint>`` and classifier.
+would not fix the failure: the reward limits it. Each row also records ``critic``, the learner's own value of
+that action (heads' mean Q minus the action cost): where the reward pays a variant more and the critic does
+not, the critic is what keeps the policy off it. Keyed ``policy:<run name>:<checkpoint>`` and classifier.
 With ``--scales`` as well, the policy's goal keeps its direction and has its horizontal displacement (x, y)
 scaled by each of POLICY_SCALES, its forces unchanged: does the reward pay the policy's own carry more than
 the same carry made long enough to meet the predicate? Keyed ``policy_scale:<run name>:<checkpoint>``.
@@ -166,7 +168,8 @@ def probe_policy(args, name: str, reward, seeds: list[int], result: dict, out: P
     learner, ckpt = load_policy(args.policy, args.checkpoint)
     task = int(ckpt["task"])
     scenes = InitialScenes(task, ckpt["config"].get("robot_look", "robot"))
-    actions = learner.act(scenes.images(seeds), [ckpt["instruction"]] * len(seeds), explore=False, use_cem=True)
+    images, instr = scenes.images(seeds), [ckpt["instruction"]] * len(seeds)
+    actions = learner.act(images, instr, explore=False, use_cem=True)
     scenes.close()
     t0 = time.perf_counter()
     rows = {}
@@ -180,6 +183,9 @@ def probe_policy(args, name: str, reward, seeds: list[int], result: dict, out: P
                 a[:, 0] = v
             key = "own" if v is None else (f"x{v:g}" if args.scales else f"{v:+.1f}")
             rows[key] = outcome(pool.run([Job(task, s, q, keep_frames=True) for s, q in zip(seeds, a)]), reward)
+            # what the learner believes of the same action: the heads' mean Q minus the action cost (what the
+            # actor and CEM climb, without the pessimism), on the forces stage's reward scale
+            rows[key]["critic"] = round(float(np.mean(learner.objective_values(images, instr, a, pessimism=0.0))), 4)
     best = max(rows, key=lambda k: rows[k]["reward"])
     meets = [k for k in rows if k != "own" and rows[k]["success"] >= 0.8]
     entry = {"task": task, "goal": [round(float(v), 3) for v in np.mean(actions[:, :7], 0)], "rows": rows,
@@ -191,7 +197,8 @@ def probe_policy(args, name: str, reward, seeds: list[int], result: dict, out: P
     result.setdefault(name, {})[f"{kind}:{Path(args.policy).name}:{args.checkpoint}"] = entry
     out.write_text(json.dumps(result, indent=1))
     print(f"{name} {Path(args.policy).name} ({args.checkpoint}, goal x {entry['goal'][0]:+.2f}): " +
-          ", ".join(f"{k}: {v['reward']:.3f} ({v['success']:.2f})" for k, v in rows.items()) + f"; best {best}")
+          ", ".join(f"{k}: {v['reward']:.3f} ({v['success']:.2f}; critic {v['critic']:.3f})" for k, v in rows.items()) +
+          f"; best {best}")
 
 
 if __name__ == "__main__":

@@ -458,7 +458,7 @@ def replay_section(f: dict) -> list[str]:
 def depth_section(f: dict) -> list[str]:
     """depth_probe.json: the reward of each task's straight motion shifted along the camera's axis."""
     rows = [(name, int(task), e) for name, tasks in f.items() for task, e in tasks.items()
-            if not task.startswith(("policy:", "scale:"))]
+            if not task.startswith(("policy:", "scale:", "policy_scale:"))]
     scaled = [(name, int(key.split(":")[1]), e) for name, tasks in f.items() for key, e in tasks.items()
               if key.startswith("scale:")]
     policies = [(name, key.split(":")[1], e) for name, tasks in f.items() for key, e in tasks.items()
@@ -488,6 +488,7 @@ def depth_section(f: dict) -> list[str]:
         for name, task, e in sorted(scaled, key=lambda r: (r[1], r[0] != "builtin", r[0])):
             cells = [f"{fmt(v['reward'], 3)} ({fmt(v['success'])}/{fmt(v['reference_success'])})" for v in e["scales"].values()]
             lines.append(f"| {name} | {task} | " + " | ".join(cells) + f" | {e['best_scale']} |")
+    lines += policy_scale_lines(f)
     if not policies:
         return lines + [""]
     xs = [k for k in policies[0][2]["rows"] if k != "own"]
@@ -507,6 +508,26 @@ def depth_section(f: dict) -> list[str]:
         lines.append(f"| {name} | `{run}` | {e['goal'][0]:+.2f} | {fmt(own['reward'], 3)} ({fmt(own['success'])}) | "
                      + " | ".join(cells) + f" | {limit} |")
     return lines + [""]
+
+
+def policy_scale_lines(f: dict) -> list[str]:
+    """depth_probe.json's ``policy_scale:`` entries: a policy's own action with its goal's horizontal displacement
+    scaled, each with the reward and the critic's own value of it (is the policy short of its reward, or of its critic?)."""
+    runs = [(name, key.split(":")[1], e) for name, tasks in f.items() for key, e in tasks.items()
+            if key.startswith("policy_scale:")]
+    if not runs:
+        return []
+    keys = list(runs[0][2]["rows"])
+    lines = ["", "Trained policies' own actions with the goal's horizontal displacement scaled, the forces unchanged "
+             "(`--policy RUN --scales`). Each cell: the reward p (our predicate's success; the critic's value of the "
+             "action, heads' mean Q minus the action cost, on the forces stage's log scale). Where the reward rises "
+             "and the critic does not, the critic keeps the policy off it. Commands:", ""]
+    lines += [f"    {c}" for c in sorted({e["command"] for _, _, e in runs})] + [""]
+    lines += ["| classifier | run | " + " | ".join(keys) + " | best (reward) |", "|---|---|" + "---|" * (len(keys) + 1)]
+    for name, run, e in sorted(runs, key=lambda r: (r[2]["task"], r[1], r[0])):
+        cells = [f"{fmt(v['reward'], 3)} ({fmt(v['success'])}; {fmt(v.get('critic'), 3)})" for v in e["rows"].values()]
+        lines.append(f"| {name} | `{run}` | " + " | ".join(cells) + f" | {e['best']} |")
+    return lines
 
 
 PUT_VARIANTS = ("script", "no_lift", "straight_down", "straight_down_no_lift", "release_above", "slow_lower",

@@ -164,6 +164,7 @@ def probe_policy(args, name: str, reward, seeds: list[int], result: dict, out: P
     --scales, its horizontal displacement scaled by each of POLICY_SCALES)."""
     from concept2robot.envs.pool import EpisodePool, Job
     from concept2robot.learn.single_task import InitialScenes, load_policy
+    from concept2robot.trajectory import GOAL_BOUNDS
 
     learner, ckpt = load_policy(args.policy, args.checkpoint)
     task = int(ckpt["task"])
@@ -177,8 +178,8 @@ def probe_policy(args, name: str, reward, seeds: list[int], result: dict, out: P
                      views=args.views) as pool:
         for v in (None, *(POLICY_SCALES if args.scales else POLICY_X)):
             a = actions.copy()
-            if v is not None and args.scales:
-                a[:, :2] *= v
+            if v is not None and args.scales:  # kept inside the action space's goal bounds
+                a[:, :2] = np.clip(a[:, :2] * v, -GOAL_BOUNDS[:2], GOAL_BOUNDS[:2])
             elif v is not None:
                 a[:, 0] = v
             key = "own" if v is None else (f"x{v:g}" if args.scales else f"{v:+.1f}")

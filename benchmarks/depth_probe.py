@@ -23,6 +23,11 @@ not, the critic is what keeps the policy off it. Keyed ``policy:<run name>:<chec
 With ``--scales`` as well, the policy's goal keeps its direction and has its horizontal displacement (x, y)
 scaled by each of POLICY_SCALES, its forces unchanged: does the reward pay the policy's own carry more than
 the same carry made long enough to meet the predicate? Keyed ``policy_scale:<run name>:<checkpoint>``.
+``--noise SIGMA`` as well: every scaled action also runs with the learner's exploration noise at SIGMA on its
+forces, on its goal's other dimensions, and on all of it (rows ``<scale>+forces`` ...; the same draws at every
+scale, so the rows differ by the length only). Why: in the replay buffers of 42 the reward shows no trend with
+the carry's length, while the noiseless probe does; this says which noise hides it. Keyed
+``policy_scale_noise:<run name>:<checkpoint>``.
 """
 from __future__ import annotations
 
@@ -96,6 +101,11 @@ def main() -> None:
                          "does the reward pay the motion's length (42's predicate needs 10 cm closer, and the box "
                          "left in place)? Keyed 'scale:<task>'. With --policy: scale the policy goal's horizontal "
                          "displacement by each of POLICY_SCALES instead")
+    ap.add_argument("--noise", type=float, default=None, metavar="SIGMA",
+                    help="with --policy --scales: also run each scaled action with the learner's own exploration "
+                         "noise at SIGMA (a fraction of each dimension's half range, as the schedule's sigma) added "
+                         "to its forces only, to its goal's other dimensions (all but x, y), and to all of it; the "
+                         "same draws at every scale. Does exploration hide the length signal from the critic?")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "depth_probe.json"))
     args = ap.parse_args()
@@ -164,8 +174,10 @@ def probe_policy(args, name: str, reward, seeds: list[int], result: dict, out: P
     --scales, its horizontal displacement scaled by each of POLICY_SCALES)."""
     from concept2robot.envs.pool import EpisodePool, Job
     from concept2robot.learn.single_task import InitialScenes, load_policy
-    from concept2robot.trajectory import GOAL_BOUNDS
+    from concept2robot.trajectory import DOF, GOAL_BOUNDS
 
+    if args.noise is not None and not args.scales:
+        raise SystemExit("--noise goes with --policy --scales")
     learner, ckpt = load_policy(args.policy, args.checkpoint)
     task = int(ckpt["task"])
     scenes = InitialScenes(task, ckpt["config"].get("robot_look", "robot"))
@@ -176,25 +188,39 @@ def probe_policy(args, name: str, reward, seeds: list[int], result: dict, out: P
     rows = {}
     with EpisodePool(workers=args.workers, render_every=3, robot_look="robot", goal_only=learner.config.goal_only,
                      views=args.views) as pool:
+        noises = {"": None}
+        if args.noise is not None:
+            learner.rng = np.random.default_rng(0)
+            full = learner.noise(len(seeds), args.noise)
+            forces_only, goal_other = full.copy(), np.zeros_like(full)
+            forces_only[:, :DOF] = 0.0
+            goal_other[:, 2:DOF] = full[:, 2:DOF]
+            noises.update({"+forces": forces_only, "+goal": goal_other, "+all": full})
         for v in (None, *(POLICY_SCALES if args.scales else POLICY_X)):
-            a = actions.copy()
-            if v is not None and args.scales:  # kept inside the action space's goal bounds
-                a[:, :2] = np.clip(a[:, :2] * v, -GOAL_BOUNDS[:2], GOAL_BOUNDS[:2])
-            elif v is not None:
-                a[:, 0] = v
-            key = "own" if v is None else (f"x{v:g}" if args.scales else f"{v:+.1f}")
-            rows[key] = outcome(pool.run([Job(task, s, q, keep_frames=True) for s, q in zip(seeds, a)]), reward)
-            # what the learner believes of the same action: the heads' mean Q minus the action cost (what the
-            # actor and CEM climb, without the pessimism), on the forces stage's reward scale
-            rows[key]["critic"] = round(float(np.mean(learner.objective_values(images, instr, a, pessimism=0.0))), 4)
+            for suffix, offset in noises.items():
+                a = actions.copy()
+                if v is not None and args.scales:  # kept inside the action space's goal bounds
+                    a[:, :2] = np.clip(a[:, :2] * v, -GOAL_BOUNDS[:2], GOAL_BOUNDS[:2])
+                elif v is not None:
+                    a[:, 0] = v
+                if offset is not None:
+                    a = learner._clip(a + offset)
+                key = ("own" if v is None else (f"x{v:g}" if args.scales else f"{v:+.1f}")) + suffix
+                rows[key] = outcome(pool.run([Job(task, s, q, keep_frames=True) for s, q in zip(seeds, a)]), reward)
+                # what the learner believes of the same action: the heads' mean Q minus the action cost (what the
+                # actor and CEM climb, without the pessimism), on the forces stage's reward scale
+                rows[key]["critic"] = round(float(np.mean(learner.objective_values(images, instr, a, pessimism=0.0))), 4)
     best = max(rows, key=lambda k: rows[k]["reward"])
-    meets = [k for k in rows if k != "own" and rows[k]["success"] >= 0.8]
+    meets = [k for k in rows if k != "own" and "+" not in k and rows[k]["success"] >= 0.8]
     entry = {"task": task, "goal": [round(float(v), 3) for v in np.mean(actions[:, :7], 0)], "rows": rows,
              "best": best, "best_meeting_predicate": max(meets, key=lambda k: rows[k]["reward"]) if meets else None,
              "scenes": len(seeds), "seconds": round(time.perf_counter() - t0, 1),
              "command": f"python benchmarks/depth_probe.py --classifier {' '.join(args.classifier)} --policy {args.policy} "
-                        f"--checkpoint {args.checkpoint} --scenes {args.scenes}" + (" --scales" if args.scales else "")}
-    kind = "policy_scale" if args.scales else "policy"
+                        f"--checkpoint {args.checkpoint} --scenes {args.scenes}" + (" --scales" if args.scales else "")
+                        + (f" --noise {args.noise:g}" if args.noise is not None else "")}
+    if args.noise is not None:
+        entry["noise_sigma"] = args.noise
+    kind = "policy_scale_noise" if args.noise is not None else ("policy_scale" if args.scales else "policy")
     result.setdefault(name, {})[f"{kind}:{Path(args.policy).name}:{args.checkpoint}"] = entry
     out.write_text(json.dumps(result, indent=1))
     print(f"{name} {Path(args.policy).name} ({args.checkpoint}, goal x {entry['goal'][0]:+.2f}): " +

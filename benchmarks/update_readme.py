@@ -458,7 +458,7 @@ def replay_section(f: dict) -> list[str]:
 def depth_section(f: dict) -> list[str]:
     """depth_probe.json: the reward of each task's straight motion shifted along the camera's axis."""
     rows = [(name, int(task), e) for name, tasks in f.items() for task, e in tasks.items()
-            if not task.startswith(("policy:", "scale:", "policy_scale:"))]
+            if not task.startswith(("policy:", "scale:", "policy_scale:", "policy_scale_noise:"))]
     scaled = [(name, int(key.split(":")[1]), e) for name, tasks in f.items() for key, e in tasks.items()
               if key.startswith("scale:")]
     policies = [(name, key.split(":")[1], e) for name, tasks in f.items() for key, e in tasks.items()
@@ -489,6 +489,7 @@ def depth_section(f: dict) -> list[str]:
             cells = [f"{fmt(v['reward'], 3)} ({fmt(v['success'])}/{fmt(v['reference_success'])})" for v in e["scales"].values()]
             lines.append(f"| {name} | {task} | " + " | ".join(cells) + f" | {e['best_scale']} |")
     lines += policy_scale_lines(f)
+    lines += policy_scale_noise_lines(f)
     if not policies:
         return lines + [""]
     xs = [k for k in policies[0][2]["rows"] if k != "own"]
@@ -527,6 +528,27 @@ def policy_scale_lines(f: dict) -> list[str]:
     for name, run, e in sorted(runs, key=lambda r: (r[2]["task"], r[1], r[0])):
         cells = [f"{fmt(v['reward'], 3)} ({fmt(v['success'])}; {fmt(v.get('critic'), 3)})" for v in e["rows"].values()]
         lines.append(f"| {name} | `{run}` | " + " | ".join(cells) + f" | {e['best']} |")
+    return lines
+
+
+def policy_scale_noise_lines(f: dict) -> list[str]:
+    """depth_probe.json's ``policy_scale_noise:`` entries: the scaled actions again with the learner's exploration
+    noise on the forces, on the goal's other dimensions, or on all of it (does exploration hide the length signal?)."""
+    runs = [(name, key.split(":")[1], e) for name, tasks in f.items() for key, e in tasks.items()
+            if key.startswith("policy_scale_noise:")]
+    lines = []
+    for name, run, e in sorted(runs, key=lambda r: (r[2]["task"], r[1], r[0])):
+        scales = [k for k in e["rows"] if "+" not in k]
+        suffixes = ["", "+forces", "+goal", "+all"]
+        lines += ["", f"`{run}` under {name}, its scaled actions with the learner's exploration noise at sigma "
+                  f"{e['noise_sigma']:g} added (`{e['command']}`; the same draws at every scale): the reward p "
+                  "(success; critic) without noise, with it on the forces only, on the goal's dimensions other than "
+                  "x and y, and on all of it.", "",
+                  "| scale | " + " | ".join(x.lstrip("+") or "no noise" for x in suffixes) + " |", "|---|" + "---|" * len(suffixes)]
+        for k in scales:
+            cells = [e["rows"].get(k + x) for x in suffixes]
+            lines.append(f"| {k} | " + " | ".join(f"{fmt(v['reward'], 3)} ({fmt(v['success'])}; {fmt(v['critic'], 3)})"
+                                                   if v else "" for v in cells) + " |")
     return lines
 
 

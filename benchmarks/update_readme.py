@@ -238,7 +238,7 @@ def headline_section(s: dict) -> list[str]:
 # common seeds are left to the script.
 PAIRED_ROWS = (("video_p", "video"), ("video", "no_cem"), ("video_p", "no_cem_p"), ("video", "goal_only"), ("video", "video_side"),
                ("video", "video_corner"), ("video", "video_triple"),
-               ("video_corner", "video_corner_fn05"),
+               ("video_corner", "video_corner_fn05"), ("video", "video_fn05"),
                *(("video_p", row) for row in ("video_anchor5", "video_anchor1", "video_handlook", "video_fingers",
                                               "video_gs0", "video_oracle10", "video_sigmoid", "video_log")))
 

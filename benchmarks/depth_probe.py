@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from limits_probe import REFERENCE_GOALS
+from limits_probe import REFERENCE_GOALS, classifier_key
 
 OFFSETS = (-0.2, -0.1, 0.0, 0.1, 0.2)  # m along world x: + is towards the camera
 SCALES = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0)  # --scales: factors on the reference goal's displacement
@@ -115,9 +115,7 @@ def main() -> None:
     from concept2robot.envs.pool import EpisodePool
     from concept2robot.learn.single_task import EVAL_SEED_BASE
     from concept2robot.rewards.reward import make_reward, reward_views
-    from concept2robot.rewards.training import SHIPPED
-
-    name = args.name or "+".join(c if c in SHIPPED else Path(c).parent.name for c in args.classifier)
+    name = args.name or classifier_key(args.classifier)
     reward = make_reward("video", ckpt=args.classifier)
     args.views = reward_views(reward)
     seeds = [EVAL_SEED_BASE + i for i in range(args.scenes)]

@@ -45,6 +45,14 @@ REFERENCE_GOALS = {
 }
 
 
+def classifier_key(classifiers: list[str]) -> str:
+    """The probes' result key for a reward's classifiers: shipped names as they are, a checkpoint by its
+    run folder (runs/cls80x/compact.pt -> cls80x), several joined by '+' (their ensemble)."""
+    from concept2robot.rewards.training import SHIPPED
+
+    return "+".join(c if c in SHIPPED else Path(c).parent.name for c in classifiers)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", required=True,

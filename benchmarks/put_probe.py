@@ -56,7 +56,8 @@ def main() -> None:
     ap.add_argument("--tasks", type=int, nargs="+", default=[104, 105])
     ap.add_argument("--looks", nargs="+", choices=["robot", "hand"], default=["robot", "hand"])
     ap.add_argument("--scenes", type=int, default=8, help="held-out test scenes per task")
-    ap.add_argument("--tag", default=None, help="key of this classifier's rows (default: --classifier)")
+    ap.add_argument("--tag", default=None, help="key of this classifier's rows (default: the classifiers' names, "
+                    "a checkpoint by its run folder, joined by '+')")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "put_probe.json"))
     args = ap.parse_args()
 
@@ -67,7 +68,7 @@ def main() -> None:
     from concept2robot.tasks.runtime import TaskInstance
     from concept2robot.rewards.training import checkpoint_kind
     from concept2robot.tasks.spec import script_path
-    from limits_probe import REFERENCE_GOALS
+    from limits_probe import REFERENCE_GOALS, classifier_key
 
     if len(args.classifier) > 1:
         reward = make_reward("video", ckpt=args.classifier)
@@ -77,7 +78,7 @@ def main() -> None:
     seeds = [EVAL_SEED_BASE + i for i in range(args.scenes)]
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() else {}
-    tag = args.tag or classifier
+    tag = args.tag or classifier_key(args.classifier)
     command = (f"python benchmarks/put_probe.py --classifier {classifier} --tasks {' '.join(map(str, args.tasks))} "
                f"--looks {' '.join(args.looks)} --scenes {args.scenes}" + (f" --tag {args.tag}" if args.tag else ""))
     for task in args.tasks:

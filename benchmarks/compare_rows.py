@@ -1,6 +1,6 @@
 """Paired comparison of two stage-1 rows of benchmarks/results/single_task.json, seed by seed.
 
-    .venv/bin/python benchmarks/compare_rows.py video video_anchor1 [--tasks 40 42] [--metric success] [--json]
+    .venv/bin/python benchmarks/compare_rows.py video video_anchor1 [--tasks 40 42] [--metric success|reference|selected|curve|at:EP] [--json]
 
 Why paired: the same (task, seed) under two settings shares its goal-only stage exactly (the runs are
 reproducible from the seed), so the difference of a pair is the setting's effect plus the seed's
@@ -22,6 +22,7 @@ import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results" / "single_task.json"
 METRICS = {"success": "per_seed", "reference": "reference_per_seed", "selected": "selected_per_seed"}
+CURVE_METRICS = ("curve", "at:EPISODE")  # from the learning curves: their mean, or one evaluation's success
 LEVEL = 1e-9  # evaluation success rates are multiples of 1/20; anything closer is the same figure
 
 
@@ -35,12 +36,27 @@ def sign_test_p(ahead: int, behind: int) -> float:
     return min(1.0, 2 * tail)
 
 
+def seed_values(row: dict, metric: str) -> dict[str, float]:
+    """Per-seed figure of one row. ``success``/``reference``/``selected``: the final evaluation (or
+    the selected checkpoint's); ``curve``: the mean success over the run's evaluations, the area
+    under its learning curve, which rewards learning sooner; ``at:EP``: the success of the
+    evaluation after EP episodes (seeds without one there are left out)."""
+    if metric in METRICS:
+        return dict(row.get(METRICS[metric]) or {})
+    curves = row.get("curves") or {}
+    if metric == "curve":
+        return {s: float(np.mean([pt[1] for pt in c])) for s, c in curves.items() if c}
+    if metric.startswith("at:") and metric[3:].isdigit():
+        ep = int(metric[3:])
+        return {s: float(pt[1]) for s, c in curves.items() for pt in c if int(pt[0]) == ep}
+    raise ValueError(f"unknown metric {metric!r}: choose one of {sorted(METRICS) + list(CURVE_METRICS)} "
+                     "(at:EP with EP an evaluation's episode count, e.g. at:504)")
+
+
 def paired_comparison(results: dict, base: str, other: str, metric: str = "success",
                       tasks: list[str] | None = None, bootstrap: int = 10000, seed: int = 0) -> dict:
     """Pairs of (task, seed) present in both rows, and their summary (``other`` minus ``base``)."""
-    if metric not in METRICS:
-        raise ValueError(f"unknown metric {metric!r}: choose one of {sorted(METRICS)}")
-    key = METRICS[metric]
+    seed_values({}, metric)  # an unknown metric fails here, before any task is read
     pairs = []
     for task in sorted(tasks or results, key=int):
         if task not in results:
@@ -48,7 +64,7 @@ def paired_comparison(results: dict, base: str, other: str, metric: str = "succe
         a, b = results[task].get(base), results[task].get(other)
         if a is None or b is None:
             continue
-        pa, pb = a.get(key) or {}, b.get(key) or {}
+        pa, pb = seed_values(a, metric), seed_values(b, metric)
         for s in sorted(set(pa) & set(pb), key=int):
             pairs.append({"task": task, "seed": int(s), base: pa[s], other: pb[s], "diff": pb[s] - pa[s]})
     diffs = np.array([p["diff"] for p in pairs], float)
@@ -85,9 +101,10 @@ def main() -> None:
     ap.add_argument("base", help="row name, e.g. video")
     ap.add_argument("other", help="row name, e.g. no_cem or video_anchor1")
     ap.add_argument("--tasks", nargs="+", help="restrict to these task ids")
-    ap.add_argument("--metric", default="success", choices=sorted(METRICS),
+    ap.add_argument("--metric", default="success",
                     help="success: the task's predicate; reference: the reference implementation's; "
-                         "selected: the checkpoint the validation reward chose")
+                         "selected: the checkpoint the validation reward chose; curve: the mean success over "
+                         "the evaluations (learning sooner counts); at:EP: the evaluation after EP episodes")
     ap.add_argument("--results", type=Path, default=RESULTS)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()

@@ -238,15 +238,21 @@ def headline_section(s: dict) -> list[str]:
 # common seeds are left to the script.
 PAIRED_ROWS = (("video_p", "video"), ("video", "no_cem"), ("video_p", "no_cem_p"), ("video", "goal_only"), ("video", "video_side"),
                ("video", "video_corner"), ("video", "video_triple"),
-               ("video_corner", "video_corner_fn05"), ("video", "video_fn05"), ("video", "video_x80"),
+               ("video_corner", "video_corner_fn05"), ("video", "video_corner_fn05"), ("video", "video_fn05"),
+               ("video", "video_x80"),
                *(("video_p", row) for row in ("video_anchor5", "video_anchor1", "video_handlook", "video_fingers",
                                               "video_gs0", "video_oracle10", "video_sigmoid", "video_log")))
+
+
+# Pairs also compared on their learning curves (compare_rows.py --metric curve|at:EP): the paper's
+# claim for CEM is about learning, so its pair is read at the first evaluation and over the whole curve too.
+CURVE_METRICS = {("video", "no_cem"): ("at:256", "curve")}
 
 
 def paired_lines(s: dict, metrics: tuple[str, ...] = ("success",)) -> list[str]:
     lines = []
     for base, other in PAIRED_ROWS:
-        for metric in metrics:
+        for metric in metrics + CURVE_METRICS.get((base, other), ()):
             c = paired_comparison(s, base, other, metric)
             if c["summary"]["pairs"]:
                 lines.append("- " + summary_text(c) + ".")
@@ -256,7 +262,9 @@ def paired_lines(s: dict, metrics: tuple[str, ...] = ("success",)) -> list[str]:
 def single_headline_section(s: dict) -> list[str]:
     paired = paired_lines(s)
     paired_text = (["Seed by seed against the defaults (the same task and seed under both settings; "
-                    "`python benchmarks/compare_rows.py BASE ROW`). The ablations with forces ran before session 26 "
+                    "`python benchmarks/compare_rows.py BASE ROW [--metric at:256|curve]`; by default the final "
+                    "success, for CEM also at:256, the first evaluation, after 256 episodes, and curve, the mean "
+                    "over the four evaluations). The ablations with forces ran before session 26 "
                     "and pair against `video_p`, the defaults of then (p in both stages):", ""] + paired + [""]) if paired else []
     return ["### Stage 1: single-task learning", ""] + headline_section(s) + paired_text + [
         "Every stage-1 run (the ablations and earlier settings too), with its command, and the probes of "
@@ -338,8 +346,9 @@ def single_section(s: dict) -> list[str]:
     paired = paired_lines(s, ("success", "reference", "selected"))
     if paired:
         lines += ["", "Paired seed by seed (`python benchmarks/compare_rows.py BASE ROW [--metric "
-                      "success|reference|selected]`; success: our predicate, reference: the reference "
-                      "implementation's, selected: the checkpoint the validation reward chose):", ""] + paired
+                      "success|reference|selected|curve|at:EP]`; success: our predicate, reference: the reference "
+                      "implementation's, selected: the checkpoint the validation reward chose, curve: the mean "
+                      "success over the run's evaluations, at:EP: the evaluation after EP episodes):", ""] + paired
     if video:
         lines += ["", f"Video reward, mean final success over the {len(video)} Table I tasks measured: "
                       f"{fmt(sum(video) / len(video))} (paper's experts on all 8: 0.745)"

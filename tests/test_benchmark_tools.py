@@ -36,3 +36,21 @@ def test_paired_comparison_uses_only_common_seeds():
         paired_comparison(results, "video", "no_cem", metric="bogus")
     with pytest.raises(ValueError, match="task 93"):
         paired_comparison(results, "video", "no_cem", tasks=["93"])
+
+
+def test_curve_metrics_read_the_learning_curves():
+    """`curve` is the mean over a run's evaluations, `at:EP` one evaluation; seeds without it drop out."""
+    results = {
+        "40": {"video": {"curves": {"0": [[256, 1.0, 0.7], [504, 0.5, 0.8], [1000, 1.0, 0.9]],
+                                    "1": [[256, 0.0, 0.2], [1000, 0.0, 0.3]]}},
+               "no_cem": {"curves": {"0": [[256, 0.0, 0.6], [504, 0.5, 0.7], [1000, 1.0, 0.9]],
+                                     "1": [[504, 0.5, 0.2], [1000, 0.5, 0.3]]}}},
+    }
+    auc = paired_comparison(results, "video", "no_cem", metric="curve")
+    assert [p["video"] for p in auc["pairs"]] == pytest.approx([2.5 / 3, 0.0])
+    assert [p["no_cem"] for p in auc["pairs"]] == pytest.approx([0.5, 0.5])
+    early = paired_comparison(results, "video", "no_cem", metric="at:256")
+    assert [(p["seed"], p["diff"]) for p in early["pairs"]] == [(0, -1.0)]  # seed 1 of no_cem has no 256
+    assert paired_comparison(results, "video", "no_cem", metric="at:1000")["summary"]["mean_diff"] == pytest.approx(0.25)
+    with pytest.raises(ValueError, match="unknown metric"):
+        paired_comparison(results, "video", "no_cem", metric="at:soon")

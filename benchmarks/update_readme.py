@@ -246,13 +246,13 @@ PAIRED_ROWS = (("video_p", "video"), ("video", "no_cem"), ("video_p", "no_cem_p"
 
 # Pairs also compared on their learning curves (compare_rows.py --metric curve|at:EP): the paper's
 # claim for CEM is about learning, so its pair is read at the first evaluation and over the whole curve too.
-CURVE_METRICS = {("video", "no_cem"): ("at:256", "curve")}
+CURVE_PAIRS = {("video", "no_cem"): ("at:256", "curve")}
 
 
 def paired_lines(s: dict, metrics: tuple[str, ...] = ("success",)) -> list[str]:
     lines = []
     for base, other in PAIRED_ROWS:
-        for metric in metrics + CURVE_METRICS.get((base, other), ()):
+        for metric in metrics + CURVE_PAIRS.get((base, other), ()):
             c = paired_comparison(s, base, other, metric)
             if c["summary"]["pairs"]:
                 lines.append("- " + summary_text(c) + ".")

@@ -62,7 +62,7 @@ def main() -> None:
     args = ap.parse_args()
 
     from concept2robot.learn.single_task import EVAL_SEED_BASE
-    from concept2robot.rewards.reward import make_reward
+    from concept2robot.rewards.reward import make_reward, reward_views
     from concept2robot.sim.world import SimConfig, World
     from concept2robot.tasks.registry import get_task
     from concept2robot.tasks.runtime import TaskInstance
@@ -85,7 +85,7 @@ def main() -> None:
         spec = get_task(task)
         for look in args.looks:
             t0 = time.perf_counter()
-            world = World(SimConfig(robot_look=look))
+            world = World(SimConfig(robot_look=look, views=reward_views(reward)))  # the cameras its members read
             inst = TaskInstance(spec, world, render_every=3)
             records: dict[str, list] = {}
             success: dict[str, list] = {}

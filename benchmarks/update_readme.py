@@ -159,6 +159,9 @@ def wall_mark(e: dict) -> str:
 
 
 HEADLINE_KINDS = ("video", "goal_only", "success")  # rows keyed by the kind alone: c2r train single's defaults
+# The best-measured video-reward setting, shown beside the defaults (not a default: docs/stage1-findings.md, session 36)
+BEST_VIDEO_ROW = "video_corner_fn05"
+HEADLINE_COLUMNS = HEADLINE_KINDS + (BEST_VIDEO_ROW,)
 EARLIER_DEFAULTS = "_acost0"  # suffix of the rows that ran the defaults before the action cost joined them
 
 
@@ -179,7 +182,7 @@ def headline_section(s: dict) -> list[str]:
     tasks = [t for t in PAPER_SINGLE_TASK if any(headline_entry(s.get(t, {}), k)[0] for k in HEADLINE_KINDS)]
     if not tasks:
         return []
-    earlier = {k for t in tasks for k in HEADLINE_KINDS if headline_entry(s[t], k)[1]}  # columns with a cell
+    earlier = {k for t in tasks for k in HEADLINE_COLUMNS if headline_entry(s[t], k)[1]}  # columns with a cell
     # from the earlier defaults
     lines = ["What `c2r train single --task T [--goal-only | --reward success] --seed S` gives with its defaults "
              "(the shipped 80-task classifier `builtin` and the paper's robot look, 1000 episodes, 2 learner "
@@ -197,14 +200,18 @@ def headline_section(s: dict) -> list[str]:
              "Some earlier seeds used `runs/cls80/compact.pt`, the full-precision "
              "original of `builtin` (rewards differ by < 1e-3; `classifier_per_seed` in the JSON), and their "
              "commands in RESULTS.md still spell those defaults out (`--set gripper_cost=0.1 --updates-per-episode 2.0 "
-             "--tag cls80_grip_u2`, the rows' names then).", "",
-             "| task | paper | video | goal_only | success | CPU hours per run (video / goal_only / success) |",
-             "|---|---|---|---|---|---|"]
-    means: dict[str, list[float]] = {k: [] for k in HEADLINE_KINDS}
-    ref_means: dict[str, list[float]] = {k: [] for k in HEADLINE_KINDS}
+             "--tag cls80_grip_u2`, the rows' names then). "
+             f"The last reward column, `{BEST_VIDEO_ROW}`, is not a default: the best-measured setting of the video "
+             "reward, the geometric mean of `builtin` (front camera) and `builtin-corner` (a camera at the table's corner) "
+             "with a quarter of the forces' exploration noise (`--classifier builtin builtin-corner --set "
+             "force_noise_scale=0.05`).", "",
+             f"| task | paper | video | goal_only | success | {BEST_VIDEO_ROW} | CPU hours per run (video / goal_only / success / {BEST_VIDEO_ROW}) |",
+             "|---|---|---|---|---|---|---|"]
+    means: dict[str, list[float]] = {k: [] for k in HEADLINE_COLUMNS}
+    ref_means: dict[str, list[float]] = {k: [] for k in HEADLINE_COLUMNS}
     for t in tasks:
         cells, hours = [], []
-        for k in HEADLINE_KINDS:
+        for k in HEADLINE_COLUMNS:
             e, mark = headline_entry(s[t], k)
             if e is None:
                 cells.append("")
@@ -220,7 +227,7 @@ def headline_section(s: dict) -> list[str]:
         lines.append(f"| {t} | {fmt(PAPER_SINGLE_TASK[t])} | " + " | ".join(cells) + f" | {' / '.join(hours)} |")
     mean_cells = [(f"{fmt(sum(v) / len(v))}{'‡' if k in earlier else ''} over {len(v)}"
                    + (f" [{fmt(sum(r) / len(r))} over {len(r)}]" if r else "")) if v else ""
-                  for k, v, r in zip(HEADLINE_KINDS, means.values(), ref_means.values())]
+                  for k, v, r in zip(HEADLINE_COLUMNS, means.values(), ref_means.values())]
     lines.append(f"| mean | {fmt(sum(PAPER_SINGLE_TASK.values()) / len(PAPER_SINGLE_TASK), 3)} over 8 | "
                  + " | ".join(mean_cells) + " | |")
     if (RESULTS / "single_task_curves.png").exists():
@@ -238,7 +245,8 @@ def headline_section(s: dict) -> list[str]:
 # common seeds are left to the script.
 PAIRED_ROWS = (("video_p", "video"), ("video", "no_cem"), ("video_p", "no_cem_p"), ("video", "goal_only"), ("video", "video_side"),
                ("video", "video_corner"), ("video", "video_triple"),
-               ("video_corner", "video_corner_fn05"), ("video", "video_corner_fn05"), ("video", "video_fn05"),
+               ("video_corner", "video_corner_fn05"), ("video", "video_corner_fn05"),
+               ("video_corner_fn05", "no_cem_corner_fn05"), ("video", "video_fn05"),
                ("video", "video_x80"),
                *(("video_p", row) for row in ("video_anchor5", "video_anchor1", "video_handlook", "video_fingers",
                                               "video_gs0", "video_oracle10", "video_sigmoid", "video_log")))
@@ -246,7 +254,7 @@ PAIRED_ROWS = (("video_p", "video"), ("video", "no_cem"), ("video_p", "no_cem_p"
 
 # Pairs also compared on their learning curves (compare_rows.py --metric curve|at:EP): the paper's
 # claim for CEM is about learning, so its pair is read at the first evaluation and over the whole curve too.
-CURVE_PAIRS = {("video", "no_cem"): ("at:256", "curve")}
+CURVE_PAIRS = {("video", "no_cem"): ("at:256", "curve"), ("video_corner_fn05", "no_cem_corner_fn05"): ("at:256", "curve")}
 
 
 def paired_lines(s: dict, metrics: tuple[str, ...] = ("success",)) -> list[str]:

@@ -174,7 +174,8 @@ def headline_entry(kinds: dict, kind: str) -> tuple[dict | None, str]:
     """The row of ``kind`` under today's defaults, else under the earlier ones (marked ‡), else none."""
     if kind in kinds:
         return kinds[kind], ""
-    return kinds.get(kind + EARLIER_DEFAULTS), "‡"
+    earlier = kinds.get(kind + EARLIER_DEFAULTS)
+    return earlier, "‡" if earlier is not None else ""
 
 
 def headline_section(s: dict) -> list[str]:

@@ -375,6 +375,60 @@ def test_ddpg_cem_improves_reward_on_a_synthetic_contextual_bandit(enc):
     assert np.all(greedy[:, DOF:] == 0)
 
 
+def test_actor_input_critic_reads_the_critics_embedding_and_leaves_every_encoder_to_the_critic_loss(enc):
+    learner = DDPGCEM(_config(warmup_episodes=0, actor_input="critic"), enc)
+    b = _batches(1, 3)[0]
+    img, tf = learner._images(b["images"]), learner._tokens(b["instructions"])
+    with torch.no_grad():
+        expected = learner.actor.from_embedding(learner.critic.embed(img, tf)).numpy()
+    assert np.allclose(learner.act(b["images"], b["instructions"], explore=False, use_cem=False),
+                       np.clip(expected, LOW, HIGH), atol=1e-5)
+    own = [p.detach().clone() for p in learner.actor.encoder.parameters()]
+    heads = [p.detach().clone() for p in learner.actor.goal_head.parameters()]
+    critic_vision = [p.detach().clone() for p in learner.critic.encoder.vision.parameters()]
+    learner.update(b)
+    learner.update(b)  # the second call takes the actor step
+    assert learner.actor_steps == 1
+    assert all(torch.equal(p, q) for p, q in zip(own, learner.actor.encoder.parameters()))  # unused
+    assert any(not torch.equal(p, q) for p, q in zip(heads, learner.actor.goal_head.parameters()))
+    assert any(not torch.equal(p, q) for p, q in zip(critic_vision, learner.critic.encoder.vision.parameters()))
+    with pytest.raises(ValueError, match="actor_input"):
+        _config(actor_input="shared")
+    with pytest.raises(ValueError, match="goal_anchor"):
+        _config(actor_input="critic", goal_anchor=1.0)
+
+
+def test_actor_on_the_critics_embedding_learns_a_bandit_whose_contexts_differ_only_in_the_image(enc):
+    """One instruction, two scenes that want opposite goal y: only a policy that reads the image beats 0.68."""
+    rng = np.random.default_rng(1)
+    base = rng.integers(0, 256, (24, 32, 3), dtype=np.uint8)
+    images = np.stack([base, 255 - base])
+    instr = [I1, I1]
+    target = np.array([[0.4, -0.8], [0.4, 0.8]])
+
+    def reward(a: np.ndarray, ctx: np.ndarray) -> np.ndarray:
+        g = a[:, :2] / TM.goal_bounds[:2]
+        return 1.0 - 0.5 * ((g - target[ctx]) ** 2).sum(1)
+
+    cfg = _config(goal_only=True, warmup_episodes=96, batch_size=32, actor_lr=1e-3, critic_lr=1e-3,
+                  noise_sigma_start=0.3, noise_sigma_end=0.1, noise_decay_episodes=300, cem_samples=32,
+                  cem_iterations=4, actor_input="critic")
+    learner = DDPGCEM(cfg, enc)
+    buf = ReplayBuffer(capacity=2000, image_shape=images.shape[1:], action_dim=A)
+    ctx = np.array([0, 1, 0, 1])
+    iterations = 0
+    while iterations < 120:
+        a = learner.act(images[ctx], [instr[c] for c in ctx], explore=True)
+        buf.add_batch(images[ctx], [instr[c] for c in ctx], a, reward(a, ctx))
+        if not learner.in_warmup:
+            learner.update(buf.sample(cfg.batch_size, rng))
+            learner.update(buf.sample(cfg.batch_size, rng))
+            iterations += 1
+    greedy = learner.act(images, instr, explore=False, use_cem=False)
+    assert reward(greedy, np.array([0, 1])).mean() > 0.8
+    assert greedy[0, 1] < 0 < greedy[1, 1]
+
+
 # --- smooth exploration, critic ensemble, self-imitation --------------------------------------------
 def test_random_motions_follow_their_via_points_and_replace_a_fraction_of_exploring_actions(enc):
     learner = DDPGCEM(_config(explore_motions=0.5), enc)

@@ -61,6 +61,9 @@ MOTION_STEP = np.array([0.2, 0.2, 0.12])  # m per axis: the largest step between
 MOTION_START, MOTION_END, MOTION_GAP = 0.15, 0.9, 0.15  # when its via-points are reached (episode fractions)
 
 
+ACTOR_INPUTS = ("own", "critic")
+
+
 @dataclass
 class DDPGConfig:
     """Everything that defines a learner; saved next to checkpoints as JSON."""
@@ -113,6 +116,11 @@ class DDPGConfig:
     # random key-pose motion (random_motions: 2-4 via-points, maybe a gripper change) instead of actor +
     # noise. Why: a put's motion (carry, lower, let go, lift away) lies 20-30 noise sigmas from a goal-stage
     # policy, where local noise and CEM never reach (benchmarks/limits_probe.py --reference oracle)
+    actor_input: str = "own"  # what the actor's heads read: "own", its own encoder (the paper's), or
+    # "critic", the critic's task embedding, detached (the actor's loss does not train it). Why: on 7 of the
+    # 8 Table I tasks the own encoder's image features end the same on every scene (across-scene spread
+    # under 1 % of their size), so the policy acts one motion whatever the scene, while the critic's,
+    # which must regress a reward that depends on the scene, keep a spread of ~25 % (session 36).
     critic_heads: int = 2  # critic ensemble size (shared encoder)
     critic_pessimism: float = 1.0  # actor and CEM maximise mean - k std over the heads
     actor_imitation: float = 5.0  # self-imitation: the actor also regresses onto replayed actions whose
@@ -133,6 +141,10 @@ class DDPGConfig:
     def __post_init__(self) -> None:
         if self.actor_update_every < 1 or self.batch_size < 1:
             raise ValueError("actor_update_every and batch_size must be >= 1")
+        if self.actor_input not in ACTOR_INPUTS:
+            raise ValueError(f"actor_input {self.actor_input!r}: use one of {ACTOR_INPUTS}")
+        if self.actor_input == "critic" and self.goal_anchor:
+            raise ValueError("goal_anchor needs actor_input='own': the anchor is a frozen actor with its own encoder")
         if not 0.0 <= self.explore_motions <= 1.0:
             raise ValueError(f"explore_motions is a fraction of episodes in [0, 1], got {self.explore_motions}")
         if not 0 <= self.noise_sigma_end <= self.noise_sigma_start:
@@ -365,7 +377,7 @@ class DDPGCEM:
         tf = self._tokens(instructions)
         use_cem = self.config.use_cem if use_cem is None else use_cem
         self.actor.eval()
-        a = self.actor(img, tf).float().cpu().numpy().astype(np.float64)
+        a = self.actor.from_embedding(self.actor_embedding(img, tf)).float().cpu().numpy().astype(np.float64)
         self.actor.train()
         if use_cem:
             a, _ = self.cem(img, tf, a)
@@ -377,6 +389,16 @@ class DDPGCEM:
                 if pick.any():
                     a[pick] = self.random_motions(int(pick.sum()))[0]
         return self._clip(a)
+
+    def actor_embedding(self, img: torch.Tensor, tf: TokenFeatures, critic_embedding: torch.Tensor | None = None) -> torch.Tensor:
+        """The task embedding the actor's heads read (``config.actor_input``): its own encoder's, or the
+        critic's (``critic_embedding`` if already computed), detached so that the actor's loss leaves it."""
+        if self.config.actor_input == "own":
+            return self.actor.encoder(img, tf)
+        if critic_embedding is None:
+            with _frozen(self.critic):
+                critic_embedding = self.critic.embed(img, tf)
+        return critic_embedding.detach()
 
     @torch.no_grad()
     def cem(self, images: ImagesLike, instructions: Instructions, init_actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -453,7 +475,7 @@ class DDPGCEM:
         if (self.critic_steps + 1) % c.actor_update_every == 0:
             self.actor.train()
             with _frozen(self.critic):
-                a_pi, pre = self.actor.from_embedding(self.actor.encoder(img, tf), return_preact=True)
+                a_pi, pre = self.actor.from_embedding(self.actor_embedding(img, tf, emb), return_preact=True)
                 anchor = self.anchor_goals(img, tf)
                 objective = self.objective(emb.detach(), a_pi, anchor=anchor)
                 actor_loss = -objective.mean()

@@ -9,7 +9,8 @@ is nearest. Per run and network (actor, critic): the vision branch's output (bef
 first ``--scenes`` test scenes, as ``spread`` (the mean over features of their std across scenes) relative to
 ``size`` (the mean |feature|); and the actor's goal's std across the scenes (x, y, z in m). A relative spread
 near 0 means the branch outputs a constant: the policy is blind to the scene. ``actor_reads`` says which
-embedding the actor's heads read (``DDPGConfig.actor_input``). Results go to benchmarks/results/scene_probe.json,
+embedding the actor's heads read (``DDPGConfig.actor_input``; with "critic" the actor's row is null: its own
+encoder is neither trained nor read). Results go to benchmarks/results/scene_probe.json,
 keyed by run name and checkpoint.
 """
 from __future__ import annotations
@@ -56,11 +57,15 @@ def main() -> None:
                      "command": f"python benchmarks/scene_probe.py {run} --scenes {args.scenes} --checkpoint {args.checkpoint}"}
         with torch.no_grad():
             for name, encoder in (("actor", learner.actor.encoder), ("critic", learner.critic.encoder)):
+                if name == "actor" and learner.config.actor_input == "critic":
+                    row[name] = None  # its own encoder is never trained nor read: the heads read the critic's
+                    continue
                 row[name] = spread(encoder.vision(learner._images(images)).float().cpu().numpy())
         goals = learner.act(images, instructions, explore=False, use_cem=False)[:, :3]
         row["goal_std_m"] = [round(float(v), 5) for v in goals.std(0)]
         result.setdefault(Path(run).name, {})[args.checkpoint] = row
-        print(f"{Path(run).name:32s} actor vision {row['actor']['relative']:.4f} of its size, critic "
+        actor = f"{row['actor']['relative']:.4f}" if row["actor"] else "(reads the critic's)"
+        print(f"{Path(run).name:32s} actor vision {actor} of its size, critic "
               f"{row['critic']['relative']:.4f}; goal std (m) {row['goal_std_m']} (actor reads: {row['actor_reads']})",
               flush=True)
     for s in scenes.values():

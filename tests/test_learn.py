@@ -331,6 +331,41 @@ def test_update_reports_losses_and_steps_the_actor_every_second_call(enc):
         learner.update(bad)
 
 
+BANDIT_TARGET = np.array([[0.4, -0.8], [0.4, 0.8]])  # per context: the best goal (x, y) in units of the goal bound
+
+
+def _bandit_images(rng: np.random.Generator) -> np.ndarray:
+    """Two scenes: a random image and its negative."""
+    base = rng.integers(0, 256, (24, 32, 3), dtype=np.uint8)
+    return np.stack([base, 255 - base])
+
+
+def _bandit_reward(a: np.ndarray, ctx: np.ndarray) -> np.ndarray:
+    g = a[:, :2] / TM.goal_bounds[:2]
+    return 1.0 - 0.5 * ((g - BANDIT_TARGET[ctx]) ** 2).sum(1)
+
+
+def _bandit_config(**kw) -> DDPGConfig:
+    return _config(goal_only=True, warmup_episodes=96, batch_size=32, actor_lr=1e-3, critic_lr=1e-3,
+                   noise_sigma_start=0.3, noise_sigma_end=0.1, noise_decay_episodes=300, cem_samples=32,
+                   cem_iterations=4, **kw)
+
+
+def _train_on_bandit(learner: DDPGCEM, images: np.ndarray, instr: list[str], rng: np.random.Generator,
+                     iterations: int = 120) -> None:
+    """Act in both contexts (twice each per round), store, and take two updates per round after warm-up."""
+    buf = ReplayBuffer(capacity=2000, image_shape=images.shape[1:], action_dim=A)
+    ctx = np.array([0, 1, 0, 1])
+    done = 0
+    while done < iterations:
+        a = learner.act(images[ctx], [instr[c] for c in ctx], explore=True)
+        buf.add_batch(images[ctx], [instr[c] for c in ctx], a, _bandit_reward(a, ctx))
+        if not learner.in_warmup:
+            learner.update(buf.sample(learner.config.batch_size, rng))
+            learner.update(buf.sample(learner.config.batch_size, rng))
+            done += 1
+
+
 def test_ddpg_cem_improves_reward_on_a_synthetic_contextual_bandit(enc):
     """Two contexts (scene image + instruction) want opposite goal y; a context-blind policy gets <= 0.68.
 
@@ -338,34 +373,16 @@ def test_ddpg_cem_improves_reward_on_a_synthetic_contextual_bandit(enc):
     critic needs far more than the ~600 episodes a unit test can afford (it overfits through the forces).
     """
     rng = np.random.default_rng(0)
-    base = rng.integers(0, 256, (24, 32, 3), dtype=np.uint8)
-    images = np.stack([base, 255 - base])
+    images = _bandit_images(rng)
     instr = [I0, I1]
-    target = np.array([[0.4, -0.8], [0.4, 0.8]])  # goal (x, y) in units of the goal bound
-
-    def reward(a: np.ndarray, ctx: np.ndarray) -> np.ndarray:
-        g = a[:, :2] / TM.goal_bounds[:2]
-        return 1.0 - 0.5 * ((g - target[ctx]) ** 2).sum(1)
-
-    cfg = _config(goal_only=True, warmup_episodes=96, batch_size=32, actor_lr=1e-3, critic_lr=1e-3,
-                  noise_sigma_start=0.3, noise_sigma_end=0.1, noise_decay_episodes=300, cem_samples=32, cem_iterations=4)
-    learner = DDPGCEM(cfg, enc)
-    buf = ReplayBuffer(capacity=2000, image_shape=images.shape[1:], action_dim=A)
-    ctx = np.array([0, 1, 0, 1])
+    learner = DDPGCEM(_bandit_config(), enc)
     both = np.array([0, 1])
 
     def evaluate(use_cem: bool) -> float:
-        return float(reward(learner.act(images, instr, explore=False, use_cem=use_cem), both).mean())
+        return float(_bandit_reward(learner.act(images, instr, explore=False, use_cem=use_cem), both).mean())
 
     before = evaluate(False), evaluate(True)
-    iterations = 0
-    while iterations < 120:
-        a = learner.act(images[ctx], [instr[c] for c in ctx], explore=True)
-        buf.add_batch(images[ctx], [instr[c] for c in ctx], a, reward(a, ctx))
-        if not learner.in_warmup:
-            learner.update(buf.sample(cfg.batch_size, rng))
-            learner.update(buf.sample(cfg.batch_size, rng))
-            iterations += 1
+    _train_on_bandit(learner, images, instr, rng)
     after = evaluate(False), evaluate(True)
     greedy = learner.act(images, instr, explore=False, use_cem=False)
     print(f"bandit mean reward (actor, actor+CEM): before {before}, after {after} (optimum 1.0)")
@@ -401,31 +418,12 @@ def test_actor_input_critic_reads_the_critics_embedding_and_leaves_every_encoder
 def test_actor_on_the_critics_embedding_learns_a_bandit_whose_contexts_differ_only_in_the_image(enc):
     """One instruction, two scenes that want opposite goal y: only a policy that reads the image beats 0.68."""
     rng = np.random.default_rng(1)
-    base = rng.integers(0, 256, (24, 32, 3), dtype=np.uint8)
-    images = np.stack([base, 255 - base])
+    images = _bandit_images(rng)
     instr = [I1, I1]
-    target = np.array([[0.4, -0.8], [0.4, 0.8]])
-
-    def reward(a: np.ndarray, ctx: np.ndarray) -> np.ndarray:
-        g = a[:, :2] / TM.goal_bounds[:2]
-        return 1.0 - 0.5 * ((g - target[ctx]) ** 2).sum(1)
-
-    cfg = _config(goal_only=True, warmup_episodes=96, batch_size=32, actor_lr=1e-3, critic_lr=1e-3,
-                  noise_sigma_start=0.3, noise_sigma_end=0.1, noise_decay_episodes=300, cem_samples=32,
-                  cem_iterations=4, actor_input="critic")
-    learner = DDPGCEM(cfg, enc)
-    buf = ReplayBuffer(capacity=2000, image_shape=images.shape[1:], action_dim=A)
-    ctx = np.array([0, 1, 0, 1])
-    iterations = 0
-    while iterations < 120:
-        a = learner.act(images[ctx], [instr[c] for c in ctx], explore=True)
-        buf.add_batch(images[ctx], [instr[c] for c in ctx], a, reward(a, ctx))
-        if not learner.in_warmup:
-            learner.update(buf.sample(cfg.batch_size, rng))
-            learner.update(buf.sample(cfg.batch_size, rng))
-            iterations += 1
+    learner = DDPGCEM(_bandit_config(actor_input="critic"), enc)
+    _train_on_bandit(learner, images, instr, rng)
     greedy = learner.act(images, instr, explore=False, use_cem=False)
-    assert reward(greedy, np.array([0, 1])).mean() > 0.8
+    assert _bandit_reward(greedy, np.array([0, 1])).mean() > 0.8
     assert greedy[0, 1] < 0 < greedy[1, 1]
 
 

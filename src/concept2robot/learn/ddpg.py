@@ -376,11 +376,13 @@ class DDPGCEM:
             return self.random_actions(B)
         tf = self._tokens(instructions)
         use_cem = self.config.use_cem if use_cem is None else use_cem
+        # the critic's embedding, when the actor reads it, serves CEM too (one encoder pass, not two)
+        critic_emb = self._critic_embedding(img, tf) if self.config.actor_input == "critic" else None
         self.actor.eval()
-        a = self.actor.from_embedding(self.actor_embedding(img, tf)).float().cpu().numpy().astype(np.float64)
+        a = self.actor.from_embedding(self.actor_embedding(img, tf, critic_emb)).float().cpu().numpy().astype(np.float64)
         self.actor.train()
         if use_cem:
-            a, _ = self.cem(img, tf, a)
+            a, _ = self.cem(img, tf, a, critic_embedding=critic_emb)
         if explore:
             a = a + self.noise(B, self.noise_sigma())
             self.episodes += B
@@ -396,18 +398,22 @@ class DDPGCEM:
         if self.config.actor_input == "own":
             return self.actor.encoder(img, tf)
         if critic_embedding is None:
-            with _frozen(self.critic):
-                critic_embedding = self.critic.embed(img, tf)
+            critic_embedding = self._critic_embedding(img, tf)
         return critic_embedding.detach()
 
+    def _critic_embedding(self, img: torch.Tensor, tf: TokenFeatures) -> torch.Tensor:
+        with _frozen(self.critic):
+            return self.critic.embed(img, tf)
+
     @torch.no_grad()
-    def cem(self, images: ImagesLike, instructions: Instructions, init_actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def cem(self, images: ImagesLike, instructions: Instructions, init_actions: np.ndarray,
+            critic_embedding: torch.Tensor | None = None) -> tuple[np.ndarray, np.ndarray]:
         """CEM on the critic around ``init_actions`` (B, A): (best actions, their objective: Q minus the
-        action cost) per context."""
+        action cost) per context. ``critic_embedding``: ``critic.embed`` of these contexts, if already computed."""
         c = self.config
         with _frozen(self.critic):
             img, tf = self._images(images), self._tokens(instructions)
-            emb = self.critic.embed(img, tf)
+            emb = self.critic.embed(img, tf) if critic_embedding is None else critic_embedding
             anchor = self.anchor_goals(img, tf)
 
             def score(cands: np.ndarray) -> np.ndarray:

@@ -3,9 +3,10 @@
 Reads benchmarks/results/single_task.json (written by single_task_bench.py) and draws, for each of the 8
 Table I tasks, one panel with a line per row (mean over its seeds, each seed faint) and the paper's
 single-task expert as a dashed level. Rows: the defaults' ``video``, ``goal_only`` and ``success`` (the
-earlier defaults' row where today's has no seed yet, as in the README's headline table) and the video
-reward without the action cost (``video_acost0``) and ``video_p`` (p in both stages, the defaults before
-session 26, when the forces stage moved to log p), so the effect of each default change stays visible.
+earlier defaults' row where today's has no seed yet, as in the README's headline table), ``video_front``
+(the front camera's classifier alone at the full force noise, the defaults of sessions 26-36) and
+``video_p`` (p in both stages, the defaults before session 26, when the forces stage moved to log p),
+so the effect of each default change stays visible.
 Writes benchmarks/results/single_task_curves.png.
 
     python benchmarks/plot_learning_curves.py
@@ -18,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from update_readme import EARLIER_DEFAULTS, PAPER_SINGLE_TASK, RESULTS, headline_entry
+from update_readme import PAPER_SINGLE_TASK, RESULTS, headline_entry
 
-ROWS = {"video": "video (defaults: p, then log p with forces)", "video" + EARLIER_DEFAULTS: "video, no action cost",
-        "video_p": "video, p in both stages", "goal_only": "goal-only (H1)",
+ROWS = {"video": "video (defaults: front + corner cameras)", "video_front": "video, front camera alone (sessions 26-36)",
+        "video_p": "video, p in both stages (before 26)", "goal_only": "goal-only (H1)",
         "success": "success predicate (H3)"}
 COLOURS = dict(zip(ROWS, ("C0", "C7", "C3", "C2", "C1")))
 

@@ -4,7 +4,7 @@
         --rewards video success goal_only --seeds 0 1
 
 With no other option every run is what `c2r train single --task T [--reward success] [--goal-only]`
-gives with its defaults (the shipped classifier, 1000 episodes, stage1_ddpg_config, 2 learner
+gives with its defaults (the shipped front and corner classifiers, 1000 episodes, stage1_ddpg_config, 2 learner
 updates per episode), and its rows are keyed by the kind alone ("video", "success", "goal_only"):
 the README's headline. Each (task, kind, seed) trains one policy with `train_single`
 (runs/bench_single/<task>_<kind>[_tag]_s<seed>), evaluated every --eval-every episodes on
@@ -28,7 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from concept2robot.learn.single_task import STAGE1_EPISODES, SingleTaskConfig, stage1_ddpg_config, train_single
+from concept2robot.learn.ddpg import DDPGConfig
+from concept2robot.learn.single_task import (STAGE1_CLASSIFIERS, STAGE1_EPISODES, SingleTaskConfig, stage1_ddpg_config,
+                                             train_single)
 
 DEFAULTS = SingleTaskConfig()  # c2r train single's defaults, which the plain rows must match
 
@@ -69,13 +71,26 @@ def forces_setting(cfg: SingleTaskConfig) -> dict:
     return {"forces_reward_transform": cfg.forces_reward_transform} if differs else {}
 
 
+def recorded_set(overrides: dict, reward: str, episodes: int = STAGE1_EPISODES) -> dict:
+    """The ``--set`` overrides as a row's settings record them, with the force noise the run used
+    whenever it is not DDPGConfig's own 0.2 (and never when it is). Why: the classifier rewards' default
+    moved to 0.05 in session 37, and a row run before that at 0.2 must not take in seeds run at 0.05
+    under the same command, nor the other way round."""
+    noise = stage1_ddpg_config(episodes, reward, **{k: v for k, v in overrides.items() if "." not in k}).force_noise_scale
+    recorded = {k: v for k, v in overrides.items() if k != "force_noise_scale"}
+    if noise != DDPGConfig.force_noise_scale:
+        recorded["force_noise_scale"] = noise
+    return recorded
+
+
 def default_settings(kind: str) -> dict:
     """The settings of a row keyed by its kind alone: what `c2r train single` does by default."""
     defaults = SingleTaskConfig(reward=reward_of(kind), goal_only=kind == "goal_only")
     return {"episodes": STAGE1_EPISODES, "warmup": DEFAULTS.ddpg.warmup_episodes,
             "updates_per_episode": DEFAULTS.updates_per_episode, "eval_every": DEFAULTS.eval_every,
             "eval_episodes": DEFAULTS.eval_episodes, "robot_look": DEFAULTS.robot_look, "use_cem": kind != "no_cem",
-            "classifier": None if kind == "success" else ["builtin"], "set": {}, **forces_setting(defaults)}
+            "classifier": None if kind == "success" else list(STAGE1_CLASSIFIERS),
+            "set": recorded_set({}, reward_of(kind)), **forces_setting(defaults)}
 
 
 def run_cpu_seconds(summary: dict, leg_wall_seconds: float) -> tuple[float, str]:
@@ -107,8 +122,9 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=DEFAULTS.ddpg.warmup_episodes)
     ap.add_argument("--eval-every", type=int, default=DEFAULTS.eval_every)
     ap.add_argument("--eval-episodes", type=int, default=DEFAULTS.eval_episodes)
-    ap.add_argument("--classifier", nargs="+", default=["builtin"],
-                    help="one checkpoint, or several for an ensemble reward (geometric mean; use with --tag)")
+    ap.add_argument("--classifier", nargs="+", default=list(STAGE1_CLASSIFIERS),
+                    help="one checkpoint, or several for an ensemble reward (geometric mean); other than the "
+                         "default (builtin builtin-corner) use with --tag")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
@@ -155,7 +171,8 @@ def main() -> None:
             settings = {"episodes": args.episodes, "warmup": args.warmup, "updates_per_episode": args.updates_per_episode,
                         "eval_every": args.eval_every, "eval_episodes": args.eval_episodes,
                         "robot_look": args.robot_look, "use_cem": kind != "no_cem" and not args.no_cem,
-                        "classifier": None if reward == "success" else args.classifier, "set": overrides}
+                        "classifier": None if reward == "success" else args.classifier,
+                        "set": recorded_set(overrides, reward, args.episodes)}
             if args.goal_stage is not None:  # only when given, so that the rows from before it keep their settings
                 settings["goal_stage"] = args.goal_stage
             if args.oracle_explore is not None:

@@ -159,9 +159,10 @@ def wall_mark(e: dict) -> str:
 
 
 HEADLINE_KINDS = ("video", "goal_only", "success")  # rows keyed by the kind alone: c2r train single's defaults
-# The best-measured video-reward setting, shown beside the defaults (not a default: docs/stage1-findings.md, session 36)
-BEST_VIDEO_ROW = "video_corner_fn05"
-HEADLINE_COLUMNS = HEADLINE_KINDS + (BEST_VIDEO_ROW,)
+# The video reward under the defaults before session 37 (the front camera's classifier alone, the full force
+# noise), shown beside today's so that the change stays visible (docs/stage1-findings.md, session 37)
+EARLIER_VIDEO_ROW = "video_front"
+HEADLINE_COLUMNS = HEADLINE_KINDS + (EARLIER_VIDEO_ROW,)
 EARLIER_DEFAULTS = "_acost0"  # suffix of the rows that ran the defaults before the action cost joined them
 
 
@@ -186,27 +187,34 @@ def headline_section(s: dict) -> list[str]:
     earlier = {k for t in tasks for k in HEADLINE_COLUMNS if headline_entry(s[t], k)[1]}  # columns with a cell
     # from the earlier defaults
     lines = ["What `c2r train single --task T [--goal-only | --reward success] --seed S` gives with its defaults "
-             "(the shipped 80-task classifier `builtin` and the paper's robot look, 1000 episodes, 2 learner "
-             "updates per episode, gripper cost 0.1, action cost 0.2 with the classifier rewards (`video`, `goal_only`; none with `success`), CEM in training and test; `video` learns goal-only for the "
+             "(for the classifier rewards, `video` and `goal_only`, the geometric mean of the shipped 80-task "
+             "classifiers `builtin`, which scores the front camera's video, and `builtin-corner`, which scores a "
+             "camera's at the table's front-left corner; the paper's robot look, 1000 episodes, 2 learner "
+             "updates per episode, gripper cost 0.1, and with the classifier rewards (none with `success`) action cost 0.2 "
+             "and exploration noise on the forces 0.05 of the goal's (`success`: 0.2), CEM in training and test; `video` learns goal-only for the "
              "first 500 episodes, rewarded by the task class's probability p, then goal and forces, rewarded by 1 + log10(p) / 4): final success on 20 held-out scenes by the task's own "
              "predicate, per seed, and in brackets the mean by the reference implementation's looser predicate. "
              "Rows `video`, `goal_only` and `success` of the all-runs table in `benchmarks/RESULTS.md`; CPU hours per run in the last column "
              "(processor time of the run and its workers; †: some seeds' figure is their wall time x 2 cores, "
              "an upper bound kept before session 11). "
+             "Since session 37 the classifier rewards read the front and corner cameras and explore the forces at a "
+             "quarter of the noise: the `video`, `goal_only` and `no_cem` seeds ran as `--classifier builtin "
+             "builtin-corner --set force_noise_scale=0.05 --tag corner_fn05`, which is today's defaults (run directories "
+             "`{task}_{kind}_corner_fn05_s{seed}`), and their rows were moved to the plain names "
+             "(`benchmarks/move_rows.py`). The defaults before, the front camera's classifier alone and the full force "
+             "noise, are the rows `video_front` (the last column), `goal_only_front` and `no_cem_front`. "
              "Since session 26 the forces stage scores on log p (the goal stage on p; the stored rewards are "
-             "converted at the switch). The `video` seeds ran as `--forces-reward-transform log --tag plog`, which is "
-             "today's defaults (run directories `{task}_video_plog_s{seed}`), and their row was moved to `video`; the "
-             "earlier default, p in both stages, is the row `video_p` (it ran as `--set action_cost=0.2 --tag acost`, "
+             "converted at the switch). The `video_front` seeds ran as `--forces-reward-transform log --tag plog` "
+             "(run directories `{task}_video_plog_s{seed}`); the "
+             "default before that, p in both stages, is the row `video_p` (it ran as `--set action_cost=0.2 --tag acost`, "
              "directories `{task}_video_acost_s{seed}`), and `no_cem_p` is its CEM-off ablation. " + (EARLIER_NOTE if earlier else "") +
              "Some earlier seeds used `runs/cls80/compact.pt`, the full-precision "
              "original of `builtin` (rewards differ by < 1e-3; `classifier_per_seed` in the JSON), and their "
              "commands in RESULTS.md still spell those defaults out (`--set gripper_cost=0.1 --updates-per-episode 2.0 "
              "--tag cls80_grip_u2`, the rows' names then). "
-             f"The last reward column, `{BEST_VIDEO_ROW}`, is not a default: the best-measured setting of the video "
-             "reward, the geometric mean of `builtin` (front camera) and `builtin-corner` (a camera at the table's corner) "
-             "with a quarter of the forces' exploration noise (`--classifier builtin builtin-corner --set "
-             "force_noise_scale=0.05`).", "",
-             f"| task | paper | video | goal_only | success | {BEST_VIDEO_ROW} | CPU hours per run (video / goal_only / success / {BEST_VIDEO_ROW}) |",
+             f"The last reward column, `{EARLIER_VIDEO_ROW}`, is the video reward under the defaults before session 37 "
+             "(`--classifier builtin --set force_noise_scale=0.2`).", "",
+             f"| task | paper | video | goal_only | success | {EARLIER_VIDEO_ROW} | CPU hours per run (video / goal_only / success / {EARLIER_VIDEO_ROW}) |",
              "|---|---|---|---|---|---|---|"]
     means: dict[str, list[float]] = {k: [] for k in HEADLINE_COLUMNS}
     ref_means: dict[str, list[float]] = {k: [] for k in HEADLINE_COLUMNS}
@@ -232,7 +240,7 @@ def headline_section(s: dict) -> list[str]:
     lines.append(f"| mean | {fmt(sum(PAPER_SINGLE_TASK.values()) / len(PAPER_SINGLE_TASK), 3)} over 8 | "
                  + " | ".join(mean_cells) + " | |")
     if (RESULTS / "single_task_curves.png").exists():
-        lines += ["", "Learning curves of these rows (and `video_p`, p in both stages, the defaults before session 26, and `video_acost0`, the video reward without the action cost): "
+        lines += ["", "Learning curves of these rows (and `video_p`, p in both stages, the defaults before session 26): "
                       "success on the 20 held-out scenes at each evaluation, mean over seeds (bold) and per seed "
                       "(faint); `python benchmarks/plot_learning_curves.py`.", "",
                   "![Stage-1 learning curves](benchmarks/results/single_task_curves.png)"]
@@ -240,23 +248,23 @@ def headline_section(s: dict) -> list[str]:
 
 
 # The settings set seed by seed against the defaults (benchmarks/compare_rows.py): the hypotheses and
-# the ablations a reader asks about first, each as (base, row). The ablations with forces ran before
-# session 26, when the forces stage scored on p like the goal stage: they pair against `video_p`, that
-# default's row; `goal_only` has no forces stage and pairs against today's `video`. Rows with fewer
-# common seeds are left to the script.
-PAIRED_ROWS = (("video_p", "video"), ("video", "no_cem"), ("video_p", "no_cem_p"), ("video", "goal_only"), ("video", "video_side"),
-               ("video", "video_corner"), ("video", "video_triple"),
-               ("video_corner", "video_corner_fn05"), ("video", "video_corner_fn05"),
-               ("video_corner_fn05", "no_cem_corner_fn05"), ("video_corner_fn05", "video_corner_fn05_ac"),
-               ("video", "video_fn05"),
-               ("video", "video_x80"),
+# the ablations a reader asks about first, each as (base, row). Each ablation pairs against the defaults
+# it ran on: those of sessions 26-36 (`video_front`), or before session 26, when the forces stage scored
+# on p like the goal stage, `video_p`. Rows with fewer common seeds are left to the script.
+PAIRED_ROWS = (("video_front", "video"), ("video", "no_cem"), ("video", "goal_only"), ("video", "video_ac"),
+               ("video_corner", "video"),
+               ("video_p", "video_front"), ("video_front", "no_cem_front"), ("video_p", "no_cem_p"),
+               ("video_front", "goal_only_front"), ("video_front", "video_side"),
+               ("video_front", "video_corner"), ("video_front", "video_triple"),
+               ("video_front", "video_fn05"),
+               ("video_front", "video_x80"),
                *(("video_p", row) for row in ("video_anchor5", "video_anchor1", "video_handlook", "video_fingers",
                                               "video_gs0", "video_oracle10", "video_sigmoid", "video_log")))
 
 
 # Pairs also compared on their learning curves (compare_rows.py --metric curve|at:EP): the paper's
 # claim for CEM is about learning, so its pair is read at the first evaluation and over the whole curve too.
-CURVE_PAIRS = {("video", "no_cem"): ("at:256", "curve"), ("video_corner_fn05", "no_cem_corner_fn05"): ("at:256", "curve")}
+CURVE_PAIRS = {("video", "no_cem"): ("at:256", "curve"), ("video_front", "no_cem_front"): ("at:256", "curve")}
 
 
 def paired_lines(s: dict, metrics: tuple[str, ...] = ("success",)) -> list[str]:
@@ -274,8 +282,8 @@ def single_headline_section(s: dict) -> list[str]:
     paired_text = (["Seed by seed against the defaults (the same task and seed under both settings; "
                     "`python benchmarks/compare_rows.py BASE ROW [--metric at:256|curve]`; by default the final "
                     "success, for CEM also at:256, the first evaluation, after 256 episodes, and curve, the mean "
-                    "over the four evaluations). The ablations with forces ran before session 26 "
-                    "and pair against `video_p`, the defaults of then (p in both stages):", ""] + paired + [""]) if paired else []
+                    "over the four evaluations). An ablation pairs against the defaults it ran on: `video` (since session 37), "
+                    "`video_front` (sessions 26-36) or `video_p` (before session 26, p in both stages):", ""] + paired + [""]) if paired else []
     return ["### Stage 1: single-task learning", ""] + headline_section(s) + paired_text + [
         "Every stage-1 run (the ablations and earlier settings too), with its command, and the probes of "
         "what limits each task: [benchmarks/RESULTS.md](benchmarks/RESULTS.md#stage-1-every-run). What the "
@@ -298,7 +306,7 @@ def single_section(s: dict) -> list[str]:
              "the newest 150 episodes; own-episode AUC then uses the final refined classifier). A `_hand` suffix: "
              "the robot painted as the demonstrator in every frame (`--robot-look hand`); `_h5`: 5 critic heads, "
              "pessimism 2; `_no_cem`: CEM off (`--no-cem`); `_bg`: the classifier trained with outlier exposure on "
-             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_acost0`: the defaults before session 14, without the action cost (`--set action_cost=0`); `_acost`: `action_cost=0.2` on the defaults of then (`video`: moved to the plain row when it became a default; `success_acost`: the cost with the success reward, which it broke, so since session 15 the success reward runs without it); `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_im50`: self-imitation ten times the default (`actor_imitation=50`; session 28); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`, now the default); `_3k`: 3000 episodes; `_motions`: `explore_motions=0.25` (a quarter of the forces stage's exploring episodes act a random key-pose motion); `_nogrip`: no gripper cost (`gripper_cost=0`); `_nm`: the classifier `runs/cls80nm` (the shipped one fine-tuned with near misses, see 'Eight tools'); `_nm32`: the classifier `runs/cls80nm32` (cls80nm fine-tuned again with near misses turned 32-60 degrees, classifier variants table); `_fpen`: `actor_force_penalty=1.0`; `_handlook`: the robot painted as the demonstrator (`--robot-look hand`) on today's defaults (the older `_hand` rows ran the settings of their time); `_handlook_motions`: the same with `explore_motions=0.25`; `_sigmoid`: the reference's reward transform, sigmoid(174 p - 2), instead of the probability (`--reward-transform sigmoid`; session 23); `_log`: the log transform, 1 + log10(p) / 4 (0 at p = 1e-4), instead of the probability (`--reward-transform log`; session 24); `_plog`: the probability in the goal stage and its log from the forces stage on, the stored rewards converted at the switch (`--forces-reward-transform log`; session 25; the default since session 26, when the row moved to `video`); `_p`: the defaults before session 26, the probability p in both stages (`--forces-reward-transform prob`; `video_p` is the old `video` row, `no_cem_p` the old `no_cem`); every row with forces and the video reward from before session 26 ran p in both stages unless its suffix says otherwise (`_log`, `_sigmoid`); `_img`: the reward is the geometric mean of the builtin and `runs/img_end2/image.pt`, an image (first + last frame) classifier of 20 drop, hold and put tasks at the camera's own resolution (`--classifier builtin runs/img_end2/image.pt`; docs/stage1-findings.md, session 23); `_side`: the reward is the geometric mean of the builtin, which scores the front camera's video, and `runs/cls80side`, the builtin fine-tuned for 10 epochs on the same demonstrations filmed from the side camera (`data/side`), which scores each episode's side view (`--classifier builtin builtin-side`; the first seeds of `video_side`, seeds 0-1 and 42's and 93's 0-3, read `runs/cls80side/compact.pt`, the full-precision original of the shipped `builtin-side`: `classifier_per_seed` in the JSON; docs/stage1-findings.md, sessions 27-28); `_corner`: as `_side`, but the second member is `runs/cls80corner`, the builtin fine-tuned for 10 epochs on the same demonstrations filmed from a camera of one's own at the table's front-left corner (`data/corner`, `--camera 1,0.65,0.7:0.5,0.05,0.05`), which sees both the front camera's axis and the pulls' axis sideways (`--classifier builtin builtin-corner`; the session-28 seeds, seed 0 and 42's, 87's, 93's and 94's others, read `runs/cls80corner/compact.pt`, the full-precision original of the shipped `builtin-corner`, the later ones `builtin-corner` itself: `classifier_per_seed` in the JSON; docs/stage1-findings.md, sessions 28-29); `_triple`: the reward is the geometric mean of three members, the builtin (front camera), `builtin-side` and `builtin-corner`, each scoring its own camera's view (`--classifier builtin builtin-side builtin-corner`; docs/stage1-findings.md, session 30); `_fn05`: `force_noise_scale=0.05`, the forces stage's exploration noise on the forces a quarter of the default's (0.2 of the goal dimensions' relative noise; `--set force_noise_scale=0.05`; docs/stage1-findings.md, session 31); `_x80`: the classifier `runs/cls80x`, the builtin fine-tuned for 5 epochs on the training split (64 per task) of 80 fresh demonstrations per task and 25 background clips per background class (`data/demos_x80`; `--classifier runs/cls80x/compact.pt`; docs/stage1-findings.md, session 34); `_ac`: `actor_input=critic`, the actor's heads read the critic's task embedding (detached) instead of the actor's own encoder, whose image features end the same on every scene (`benchmarks/scene_probe.py`; `--set actor_input=critic`; docs/stage1-findings.md, session 36); `_gs0`: `--goal-stage 0`, the forces act from the first episode (no goal-only first half); `_oracle10`: `--oracle-explore 0.1`, an ablation that uses task knowledge: a tenth of the exploring episodes (warm-up included) act the task's oracle, its motion script as goal + forces, with the goal perturbed by 0.05 of its half range, and the video reward scores them like any other; `_nocost`: neither the action cost nor the gripper cost (`--set gripper_cost=0 action_cost=0`); `_fingers`: the classifier `runs/cls80fingers`, the shipped one fine-tuned for 8 epochs on `data/fingers` (12 new demonstrations per task in which the hand fans its fingers out as it opens; that hand is on the git branch `fingers`, not merged: it changed nothing measured, docs/stage1-findings.md); `_anchor5`, `_anchor1`: `goal_anchor=5`, `=1` (the forces stage's actor and CEM pay 5 (1) x the mean squared distance of the goal, relative to its half range, from the goal stage's final actor's goal: the reference's pull of the goal towards the stage-1 goal); `_ens`: an ensemble reward, the geometric "
+             "background clips (`runs/cls20bg`); `_cost`: `action_cost=0.2`; `_acost0`: the defaults before session 14, without the action cost (`--set action_cost=0`); `_acost`: `action_cost=0.2` on the defaults of then (`video`: moved to the plain row when it became a default; `success_acost`: the cost with the success reward, which it broke, so since session 15 the success reward runs without it); `_grip`: `gripper_cost=0.1` (only the gripper's change is priced); `_s02`: exploration sigma 0.2 (warm-up and start) decaying to 0.05; `_im0`: no self-imitation (`actor_imitation=0`); `_im50`: self-imitation ten times the default (`actor_imitation=50`; session 28); `_u2`: 2 learner updates per training episode (`--updates-per-episode 2`, now the default); `_3k`: 3000 episodes; `_motions`: `explore_motions=0.25` (a quarter of the forces stage's exploring episodes act a random key-pose motion); `_nogrip`: no gripper cost (`gripper_cost=0`); `_nm`: the classifier `runs/cls80nm` (the shipped one fine-tuned with near misses, see 'Eight tools'); `_nm32`: the classifier `runs/cls80nm32` (cls80nm fine-tuned again with near misses turned 32-60 degrees, classifier variants table); `_fpen`: `actor_force_penalty=1.0`; `_handlook`: the robot painted as the demonstrator (`--robot-look hand`) on today's defaults (the older `_hand` rows ran the settings of their time); `_handlook_motions`: the same with `explore_motions=0.25`; `_sigmoid`: the reference's reward transform, sigmoid(174 p - 2), instead of the probability (`--reward-transform sigmoid`; session 23); `_log`: the log transform, 1 + log10(p) / 4 (0 at p = 1e-4), instead of the probability (`--reward-transform log`; session 24); `_plog`: the probability in the goal stage and its log from the forces stage on, the stored rewards converted at the switch (`--forces-reward-transform log`; session 25; the default since session 26, when the row moved to `video`); `_p`: the defaults before session 26, the probability p in both stages (`--forces-reward-transform prob`; `video_p` is the old `video` row, `no_cem_p` the old `no_cem`); every row with forces and the video reward from before session 26 ran p in both stages unless its suffix says otherwise (`_log`, `_sigmoid`); `_img`: the reward is the geometric mean of the builtin and `runs/img_end2/image.pt`, an image (first + last frame) classifier of 20 drop, hold and put tasks at the camera's own resolution (`--classifier builtin runs/img_end2/image.pt`; docs/stage1-findings.md, session 23); `_side`: the reward is the geometric mean of the builtin, which scores the front camera's video, and `runs/cls80side`, the builtin fine-tuned for 10 epochs on the same demonstrations filmed from the side camera (`data/side`), which scores each episode's side view (`--classifier builtin builtin-side`; the first seeds of `video_side`, seeds 0-1 and 42's and 93's 0-3, read `runs/cls80side/compact.pt`, the full-precision original of the shipped `builtin-side`: `classifier_per_seed` in the JSON; docs/stage1-findings.md, sessions 27-28); `_corner`: as `_side`, but the second member is `runs/cls80corner`, the builtin fine-tuned for 10 epochs on the same demonstrations filmed from a camera of one's own at the table's front-left corner (`data/corner`, `--camera 1,0.65,0.7:0.5,0.05,0.05`), which sees both the front camera's axis and the pulls' axis sideways (`--classifier builtin builtin-corner`; the session-28 seeds, seed 0 and 42's, 87's, 93's and 94's others, read `runs/cls80corner/compact.pt`, the full-precision original of the shipped `builtin-corner`, the later ones `builtin-corner` itself: `classifier_per_seed` in the JSON; docs/stage1-findings.md, sessions 28-29); `_triple`: the reward is the geometric mean of three members, the builtin (front camera), `builtin-side` and `builtin-corner`, each scoring its own camera's view (`--classifier builtin builtin-side builtin-corner`; docs/stage1-findings.md, session 30); `_fn05`: `force_noise_scale=0.05`, the forces stage's exploration noise on the forces a quarter of the default's (0.2 of the goal dimensions' relative noise; `--set force_noise_scale=0.05`; docs/stage1-findings.md, session 31); `_x80`: the classifier `runs/cls80x`, the builtin fine-tuned for 5 epochs on the training split (64 per task) of 80 fresh demonstrations per task and 25 background clips per background class (`data/demos_x80`; `--classifier runs/cls80x/compact.pt`; docs/stage1-findings.md, session 34); `_ac`: `actor_input=critic`, the actor's heads read the critic's task embedding (detached) instead of the actor's own encoder, whose image features end the same on every scene (`benchmarks/scene_probe.py`; `--set actor_input=critic`; `video_ac` ran as `--classifier builtin builtin-corner --set force_noise_scale=0.05 actor_input=critic --tag corner_fn05_ac`, today's defaults and the change, directories `42_video_corner_fn05_ac_s*`; docs/stage1-findings.md, session 36); `_front`: the defaults of sessions 26-36, the front camera's classifier alone (`--classifier builtin`) and the full force noise (`--set force_noise_scale=0.2`); every row with a suffix from before session 37 ran those two, unless its suffix says otherwise (`_side`, `_corner`, `_triple`, `_fn05`, `_x80`, `_img`, `_ens`, ...), since `--set` and `--classifier` spelt out only what differed from the defaults of its time; `_gs0`: `--goal-stage 0`, the forces act from the first episode (no goal-only first half); `_oracle10`: `--oracle-explore 0.1`, an ablation that uses task knowledge: a tenth of the exploring episodes (warm-up included) act the task's oracle, its motion script as goal + forces, with the goal perturbed by 0.05 of its half range, and the video reward scores them like any other; `_nocost`: neither the action cost nor the gripper cost (`--set gripper_cost=0 action_cost=0`); `_fingers`: the classifier `runs/cls80fingers`, the shipped one fine-tuned for 8 epochs on `data/fingers` (12 new demonstrations per task in which the hand fans its fingers out as it opens; that hand is on the git branch `fingers`, not merged: it changed nothing measured, docs/stage1-findings.md); `_anchor5`, `_anchor1`: `goal_anchor=5`, `=1` (the forces stage's actor and CEM pay 5 (1) x the mean squared distance of the goal, relative to its half range, from the goal stage's final actor's goal: the reference's pull of the goal towards the stage-1 goal); `_ens`: an ensemble reward, the geometric "
              "mean of `runs/cls20`'s and `runs/cls20v2`'s task-class probability (`--classifier A B`); `_cls80`: the classifier of all 80 "
              "tasks (`runs/cls80`, shipped as `--classifier builtin`). Paper: the single-task experts of Table I. "
              "CPU hours: the processor time of the runs and their simulation workers, summed over seeds (†: some "

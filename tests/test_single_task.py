@@ -135,10 +135,18 @@ def test_cli_defaults_are_the_configs():
     from concept2robot.commands.train import single_config
 
     args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused"])
-    assert single_config(args).to_dict() == SingleTaskConfig(task=93, classifier="builtin").to_dict()
+    cfg = single_config(args)
+    assert cfg.to_dict() == SingleTaskConfig(task=93, classifier=["builtin", "builtin-corner"]).to_dict()
+    # the video reward's defaults since session 37: front + corner cameras, a quarter of the force noise
+    assert (cfg.ddpg.force_noise_scale, cfg.ddpg.action_cost) == (0.05, 0.2)
     args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused", "--reward", "success"])
     assert single_config(args).to_dict() == SingleTaskConfig(task=93, reward="success").to_dict()
     assert single_config(args).ddpg.action_cost == 0.0
+    assert single_config(args).ddpg.force_noise_scale == 0.2  # the success reward keeps what it was measured with
+    args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused", "--classifier", "builtin",
+                                      "--set", "force_noise_scale=0.2"])
+    cfg = single_config(args)  # the defaults of sessions 26-36 (row video_front), spelt out
+    assert (cfg.classifier, cfg.ddpg.force_noise_scale) == ("builtin", 0.2)
     args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused", "--episodes", "400",
                                       "--eval-every", "100"])
     cfg = single_config(args)
@@ -269,6 +277,59 @@ def test_benchmark_rows_record_the_forces_transform_they_ran():
     assert "forces_reward_transform" not in default_settings("success")
     assert forces_setting(SingleTaskConfig(task=93, forces_reward_transform="prob")) == {}
     assert forces_setting(SingleTaskConfig(task=93, reward_transform="log")) == {}
+
+
+def test_benchmark_rows_record_the_force_noise_they_ran():
+    """A row's ``set`` names the force noise whenever it is not DDPGConfig's 0.2, whether it came from
+    --set or from the defaults: rows run at 0.2 before session 37 (``set`` {}) and seeds run at the
+    classifier rewards' 0.05 since then can never share an entry."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    from single_task_bench import default_settings, recorded_set
+
+    assert default_settings("video")["classifier"] == ["builtin", "builtin-corner"]
+    assert default_settings("video")["set"] == default_settings("goal_only")["set"] == {"force_noise_scale": 0.05}
+    assert default_settings("success")["set"] == {} and default_settings("success")["classifier"] is None
+    assert recorded_set({}, "video") == {"force_noise_scale": 0.05}
+    assert recorded_set({"force_noise_scale": 0.05}, "video") == {"force_noise_scale": 0.05}
+    assert recorded_set({"force_noise_scale": 0.2}, "video") == {}  # what the rows before session 37 recorded
+    assert recorded_set({"force_noise_scale": 0.05}, "success") == {"force_noise_scale": 0.05}
+    assert recorded_set({"actor_input": "critic", "refine.every": 50}, "success") == {"actor_input": "critic",
+                                                                                      "refine.every": 50}
+
+
+def test_move_rows_renames_on_every_task_and_guards_the_plain_names():
+    """benchmarks/move_rows.py: a row moves on every task that has it, keeps its seeds and says where it
+    came from; it never overwrites a row, a plain name only takes a row that ran today's defaults, and a
+    refused move leaves the results as they were."""
+    import json
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    from move_rows import move_rows
+    from single_task_bench import default_settings
+
+    old_defaults = {**default_settings("video"), "classifier": ["builtin"], "set": {}}
+    result = {"42": {"video": {"per_seed": {"0": 0.1}, "settings": old_defaults},
+                     "video_corner_fn05": {"per_seed": {"0": 0.5, "1": 0.6}, "settings": default_settings("video")}},
+              "93": {"video": {"per_seed": {"0": 1.0}, "settings": old_defaults}}}
+    before = json.dumps(result, sort_keys=True)
+    with pytest.raises(ValueError, match="already has a row 'video'"):
+        move_rows(result, [("video_corner_fn05", "video")])
+    with pytest.raises(ValueError, match="did not run today's defaults"):
+        move_rows(result, [("video", "video_front"), ("video_front", "video")])
+    with pytest.raises(ValueError, match="no task has a row 'nope'"):
+        move_rows(result, [("nope", "video_x")])
+    assert json.dumps(result, sort_keys=True) == before
+    done = move_rows(result, [("video", "video_front"), ("video_corner_fn05", "video")])
+    assert len(done) == 3
+    assert set(result["42"]) == {"video", "video_front"} and set(result["93"]) == {"video_front"}
+    assert result["42"]["video"]["per_seed"] == {"0": 0.5, "1": 0.6}
+    assert result["42"]["video"]["moved_from"] == ["video_corner_fn05"]
+    assert result["93"]["video_front"]["settings"]["classifier"] == ["builtin"]
 
 
 def test_benchmark_results_lock_makes_two_writers_take_turns(tmp_path):

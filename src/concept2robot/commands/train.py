@@ -16,7 +16,8 @@ def register(sub) -> None:
     s.add_argument("--reward", choices=["video", "image", "success"], default="video")
     s.add_argument("--classifier", nargs="+", default=None, metavar="CKPT",
                    help="classifier checkpoint for the video / image reward; several: an ensemble (see --ensemble); "
-                        "default for the video reward: builtin, the shipped classifier of all 80 tasks. Each "
+                        "default for the video reward: builtin builtin-corner, the shipped classifiers of all 80 tasks "
+                        "for the front camera and the table's corner camera (geometric mean). Each "
                         "scores the view of the camera its demonstrations were filmed from (`c2r demos generate "
                         "--camera side`), and every episode is filmed from each camera the reward reads")
     s.add_argument("--ensemble", choices=["geomean", "min", "mean"], default="geomean",
@@ -107,7 +108,7 @@ def classifier_arg(paths: list[str] | None) -> str | list[str] | None:
 
 def single_config(args) -> SingleTaskConfig:
     """The run's config from `c2r train single`'s options; an option left out takes SingleTaskConfig's value."""
-    from ..learn.single_task import STAGE1_EPISODES, SingleTaskConfig, stage1_ddpg_config
+    from ..learn.single_task import STAGE1_CLASSIFIERS, STAGE1_EPISODES, SingleTaskConfig, stage1_ddpg_config
     from ..rewards.robot_negatives import RefineConfig
     from ..tasks.registry import get_task
 
@@ -118,7 +119,7 @@ def single_config(args) -> SingleTaskConfig:
     episodes = STAGE1_EPISODES if args.episodes is None else args.episodes
     schedule = {k: v for k, v in (("warmup_episodes", args.warmup), ("noise_decay_episodes", args.noise_decay))
                 if v is not None}
-    classifier = args.classifier or (["builtin"] if args.reward == "video" else None)
+    classifier = args.classifier or (list(STAGE1_CLASSIFIERS) if args.reward == "video" else None)
     defaults = SingleTaskConfig()
     eval_every = defaults.eval_every if args.eval_every is None else args.eval_every
     eval_episodes = defaults.eval_episodes if args.eval_episodes is None else args.eval_episodes

@@ -49,21 +49,32 @@ EVAL_SEED_BASE = 1_000_000  # test scenes never overlap training scenes (train s
 VALIDATION_SEED_BASE = 2_000_000  # validation scenes (checkpoint selection) overlap neither
 CHECKPOINTS = ("selected", "best", "last")
 STAGE1_EPISODES = 1000  # the budget of the measured stage-1 runs (benchmarks/results/single_task.json)
+# The video reward's default since session 37: the geometric mean of the shipped classifier (front camera) and
+# builtin-corner (a camera at the table's front-left corner), each scoring its own camera's view, with a quarter
+# of DDPGConfig's exploration noise on the forces. Measured over 38 seed pairs on the 8 Table I tasks against the
+# front camera alone at the full force noise (the row `video_front`): +0.065 by our predicates (sign test
+# p = 0.02), +0.129 by the reference's, +0.091 for the checkpoint the reward selects (docs/stage1-findings.md).
+STAGE1_CLASSIFIERS = ("builtin", "builtin-corner")
+STAGE1_FORCE_NOISE = 0.05  # with the classifier rewards; the success reward keeps DDPGConfig's (measured there)
 
 
 def stage1_ddpg_config(episodes: int = STAGE1_EPISODES, reward: str = "video", **fields) -> DDPGConfig:
     """The learner of stage 1's measured runs, for a run of ``episodes`` episodes on ``reward``.
 
     150 random warm-up episodes, exploration noise decaying over the whole run, batch 32, the gripper
-    cost, and the action cost for the classifier rewards only: it keeps a classifier from paying for
-    motions pushed to the bounds, but a 0/1 success reward gives the critic no slope to set against it,
-    and the cost then shrinks the motion to nothing (42, 104, 105 fell to 0.00). ``fields`` override any
+    cost, and for the classifier rewards only the action cost and a quarter of the force noise. The
+    action cost keeps a classifier from paying for motions pushed to the bounds, but a 0/1 success reward
+    gives the critic no slope to set against it, and the cost then shrinks the motion to nothing (42,
+    104, 105 fell to 0.00). The full force noise cut a classifier's reward about fivefold at every carry
+    length on 42 (session 31), so the critic learnt from spoilt episodes. ``fields`` override any
     DDPGConfig field. `c2r train single`, the benchmark and the demo all start here, so the README's
     figures are what the command's defaults give.
     """
     base = {"warmup_episodes": 150, "noise_decay_episodes": episodes, "batch_size": 32,
             "action_cost": STAGE1_ACTION_COST if reward in CLASSIFIER_REWARDS else 0.0,
             "gripper_cost": STAGE1_GRIPPER_COST}
+    if reward in CLASSIFIER_REWARDS:
+        base["force_noise_scale"] = STAGE1_FORCE_NOISE
     return DDPGConfig.from_dict({**base, **fields})
 
 

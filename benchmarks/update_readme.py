@@ -188,8 +188,8 @@ def headline_section(s: dict) -> list[str]:
     # from the earlier defaults
     lines = ["What `c2r train single --task T [--goal-only | --reward success] --seed S` gives with its defaults "
              "(for the classifier rewards, `video` and `goal_only`, the geometric mean of the shipped 80-task "
-             "classifiers `builtin`, which scores the front camera's video, and `builtin-corner`, which scores a "
-             "camera's at the table's front-left corner; the paper's robot look, 1000 episodes, 2 learner "
+             "classifiers `builtin`, which scores the front camera's video, and `builtin-corner`, which scores the "
+             "video of a camera at the table's front-left corner; the paper's robot look, 1000 episodes, 2 learner "
              "updates per episode, gripper cost 0.1, and with the classifier rewards (none with `success`) action cost 0.2 "
              "and exploration noise on the forces 0.05 of the goal's (`success`: 0.2), CEM in training and test; `video` learns goal-only for the "
              "first 500 episodes, rewarded by the task class's probability p, then goal and forces, rewarded by 1 + log10(p) / 4): final success on 20 held-out scenes by the task's own "

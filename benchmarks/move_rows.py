@@ -6,8 +6,9 @@ Why: when a setting becomes c2r train single's default, its row takes the plain 
 headline reads the plain rows) and the earlier defaults' row keeps a suffix naming how it differs, so
 every comparison stays one between named settings. The run directories keep their names; each seed's
 command stays in the entry (``command_per_seed``). A move never overwrites a row, and a row moved to a
-plain name (``video``, ``goal_only``, ``success``, ``no_cem``) must have run exactly what the defaults
-run today (``single_task_bench.default_settings``), so that later seeds of the defaults add to it.
+plain name (a kind of ``single_task_bench.ROW_KINDS``: ``video``, ``goal_only``, ``success``, ...) must
+have run exactly what the defaults run today (``single_task_bench.default_settings``), so that later
+seeds of the defaults add to it.
 """
 from __future__ import annotations
 
@@ -15,10 +16,9 @@ import argparse
 import json
 from pathlib import Path
 
-from single_task_bench import default_settings, results_lock
+from single_task_bench import ROW_KINDS, default_settings, results_lock
 
 RESULTS = Path(__file__).resolve().parent / "results" / "single_task.json"
-PLAIN_KINDS = ("video", "goal_only", "success", "no_cem")
 
 
 def move_rows(result: dict, moves: list[tuple[str, str]]) -> list[str]:
@@ -36,7 +36,7 @@ def move_rows(result: dict, moves: list[tuple[str, str]]) -> list[str]:
             if new in rows:
                 raise ValueError(f"task {task} already has a row {new!r}: move it away first")
             entry = rows.pop(old)
-            if new in PLAIN_KINDS and entry.get("settings") != default_settings(new):
+            if new in ROW_KINDS and entry.get("settings") != default_settings(new):
                 raise ValueError(f"task {task}: row {old!r} did not run today's defaults of {new!r} "
                                  f"({entry.get('settings')} against {default_settings(new)})")
             entry.setdefault("moved_from", []).append(old)

@@ -33,6 +33,8 @@ from concept2robot.learn.single_task import (STAGE1_CLASSIFIERS, STAGE1_EPISODES
                                              train_single)
 
 DEFAULTS = SingleTaskConfig()  # c2r train single's defaults, which the plain rows must match
+# the row kinds --rewards takes; untagged, each is the plain row of c2r train single's defaults for it
+ROW_KINDS = ("video", "image", "success", "goal_only", "no_cem", "refined")
 
 
 def own_episode_fidelity(run_dir: Path) -> dict:
@@ -117,7 +119,7 @@ def results_lock(out: Path):
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--tasks", type=int, nargs="+", default=[45, 93])
-    ap.add_argument("--rewards", nargs="+", default=["video", "success", "goal_only"])
+    ap.add_argument("--rewards", nargs="+", choices=ROW_KINDS, default=["video", "success", "goal_only"])
     ap.add_argument("--episodes", type=int, default=STAGE1_EPISODES)
     ap.add_argument("--warmup", type=int, default=DEFAULTS.ddpg.warmup_episodes)
     ap.add_argument("--eval-every", type=int, default=DEFAULTS.eval_every)

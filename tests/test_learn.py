@@ -1,6 +1,7 @@
 """Stage-1 learning blocks: CEM, replay buffer, DDPG+CEM learner."""
 from __future__ import annotations
 
+import copy
 import io
 import json
 
@@ -400,19 +401,53 @@ def test_actor_input_critic_reads_the_critics_embedding_and_leaves_every_encoder
         expected = learner.actor.from_embedding(learner.critic.embed(img, tf)).numpy()
     assert np.allclose(learner.act(b["images"], b["instructions"], explore=False, use_cem=False),
                        np.clip(expected, LOW, HIGH), atol=1e-5)
-    own = [p.detach().clone() for p in learner.actor.encoder.parameters()]
+    assert learner.actor.encoder is None  # nothing unused to train or to save
+    assert not any(k.startswith("encoder.") for k in learner.state_dict()["actor"])
+    with pytest.raises(ValueError, match="no encoder of its own"):
+        learner.actor(b["images"], b["instructions"])
     heads = [p.detach().clone() for p in learner.actor.goal_head.parameters()]
     critic_vision = [p.detach().clone() for p in learner.critic.encoder.vision.parameters()]
     learner.update(b)
     learner.update(b)  # the second call takes the actor step
     assert learner.actor_steps == 1
-    assert all(torch.equal(p, q) for p, q in zip(own, learner.actor.encoder.parameters()))  # unused
     assert any(not torch.equal(p, q) for p, q in zip(heads, learner.actor.goal_head.parameters()))
     assert any(not torch.equal(p, q) for p, q in zip(critic_vision, learner.critic.encoder.vision.parameters()))
     with pytest.raises(ValueError, match="actor_input"):
         _config(actor_input="shared")
     with pytest.raises(ValueError, match="goal_anchor"):
         _config(actor_input="critic", goal_anchor=1.0)
+
+
+def test_an_actor_input_critic_checkpoint_that_still_carries_the_actors_own_encoder_loads_and_resumes(enc):
+    """Before session 39 such an actor kept an encoder it never used (first in its parameters, never a
+    gradient); those checkpoints must still evaluate and resume, the same as without it."""
+    from concept2robot.models.policy import TaskEncoder
+
+    learner = DDPGCEM(_config(warmup_episodes=0, actor_input="critic"), enc)
+    b0, b1 = _batches(2, 3)
+    for _ in range(2):
+        learner.update(b0)
+    new_format = copy.deepcopy(learner.state_dict())  # a checkpoint on disk: not the live tensors
+    old_encoder = TaskEncoder(enc, vision=learner.config.vision).state_dict()
+    n_enc = len(list(TaskEncoder(enc, vision=learner.config.vision).parameters()))
+    opt = new_format["actor_opt"]
+    old_format = dict(new_format)
+    old_format["actor"] = {**{f"encoder.{k}": v for k, v in old_encoder.items()}, **new_format["actor"]}
+    old_format["actor_opt"] = {
+        "state": {i + n_enc: v for i, v in opt["state"].items()},
+        "param_groups": [dict(opt["param_groups"][0], params=list(range(n_enc + len(opt["param_groups"][0]["params"]))))]}
+    for _ in range(2):  # the second takes an actor step
+        learner.update(b1)
+    resumed = DDPGCEM(_config(warmup_episodes=0, actor_input="critic"), enc)
+    resumed.load_state_dict(old_format)  # also rewinds the global torch RNG to the checkpoint's
+    for _ in range(2):
+        resumed.update(b1)
+    for a, c in zip(learner.actor.parameters(), resumed.actor.parameters()):
+        assert torch.equal(a, c)  # the Adam moments came across onto the right parameters
+    assert learner.actor_steps == resumed.actor_steps
+    old_format["actor_opt"]["state"][0] = opt["state"][0]  # an encoder parameter with optimiser state
+    with pytest.raises(ValueError, match="optimiser does not match"):
+        DDPGCEM(_config(warmup_episodes=0, actor_input="critic"), enc).load_state_dict(old_format)
 
 
 def test_actor_on_the_critics_embedding_learns_a_bandit_whose_contexts_differ_only_in_the_image(enc):

@@ -120,7 +120,8 @@ class DDPGConfig:
     # "critic", the critic's task embedding, detached (the actor's loss does not train it). Why: on 7 of the
     # 8 Table I tasks the own encoder's image features end the same on every scene (across-scene spread
     # under 1 % of their size), so the policy acts one motion whatever the scene, while the critic's,
-    # which must regress a reward that depends on the scene, keep a spread of ~25 % (session 36).
+    # which must regress a reward that depends on the scene, keep a spread of ~25 % (session 36). With
+    # "critic" the actor has no encoder of its own (``Actor.drop_encoder``; older checkpoints still load).
     critic_heads: int = 2  # critic ensemble size (shared encoder)
     critic_pessimism: float = 1.0  # actor and CEM maximise mean - k std over the heads
     actor_imitation: float = 5.0  # self-imitation: the actor also regresses onto replayed actions whose
@@ -242,6 +243,8 @@ class DDPGCEM:
             torch.manual_seed(cfg.seed)
             self.actor = Actor(self.trajectory, language, vision=cfg.vision).to(self.device)
             self.critic = Critic(self.trajectory, language, vision=cfg.vision, heads=cfg.critic_heads).to(self.device)
+        if cfg.actor_input != "own":
+            self.actor.drop_encoder()  # it reads the critic's embedding (actor_embedding)
         self.actor_opt = _adam(self.actor, cfg.actor_lr, cfg.weight_decay)
         self.critic_opt = _adam(self.critic, cfg.critic_lr, cfg.weight_decay)
         self.goal_anchor_actor: Actor | None = None  # the goal stage's final actor (set_goal_anchor)
@@ -539,7 +542,7 @@ class DDPGCEM:
             if saved.get(key, 1 if key == "critic_heads" else None) != getattr(self.config, key):
                 raise ValueError(f"checkpoint has {key}={saved.get(key)!r}, this learner {getattr(self.config, key)!r}")
         self._load_nets(state)
-        self.actor_opt.load_state_dict(state["actor_opt"])
+        self.actor_opt.load_state_dict(self._actor_opt_state(state))
         self.critic_opt.load_state_dict(state["critic_opt"])
         cnt = state["counters"]
         self.episodes, self.critic_steps, self.actor_steps = int(cnt["episodes"]), int(cnt["critic_steps"]), int(cnt["actor_steps"])
@@ -560,9 +563,35 @@ class DDPGCEM:
             raise ValueError(f"checkpoint vision/steps {saved.get('vision')!r}/{saved.get('steps')} differ from this learner's")
         self._load_nets(state)
 
+    def _saved_actor_encoder_keys(self, state: Mapping[str, Any]) -> list[str]:
+        """The own-encoder entries of a saved actor that this learner's actor lacks: checkpoints made with
+        ``actor_input='critic'`` before session 39 still carried the unused encoder."""
+        if self.actor.encoder is not None:
+            return []
+        return [k for k in state["actor"] if k.startswith("encoder.")]
+
+    def _actor_opt_state(self, state: Mapping[str, Any]) -> Mapping[str, Any]:
+        """The saved actor optimiser's state, re-indexed onto this actor's parameters when the saved actor
+        still had its unused own encoder (its parameters come first and never had a gradient, so no state)."""
+        opt = state["actor_opt"]
+        if not self._saved_actor_encoder_keys(state):
+            return opt
+        n_now = sum(len(g["params"]) for g in self.actor_opt.param_groups)
+        n_saved = sum(len(g["params"]) for g in opt["param_groups"])
+        dropped = n_saved - n_now
+        if len(opt["param_groups"]) != 1 or dropped < 0 or any(int(i) < dropped for i in opt["state"]):
+            raise ValueError("checkpoint's actor optimiser does not match this learner's; resume with the "
+                             "concept2robot version that made it, or start the run afresh")
+        group = dict(opt["param_groups"][0], params=list(range(n_now)))
+        return {"state": {int(i) - dropped: v for i, v in opt["state"].items()}, "param_groups": [group]}
+
     def _load_nets(self, state: Mapping[str, Any]) -> None:
+        actor_state = state["actor"]
+        drop = set(self._saved_actor_encoder_keys(state))
+        if drop:
+            actor_state = {k: v for k, v in actor_state.items() if k not in drop}
         try:
-            self.actor.load_state_dict(state["actor"])
+            self.actor.load_state_dict(actor_state)
             self.critic.load_state_dict(state["critic"])
         except RuntimeError as err:
             raise ValueError("checkpoint networks do not match this learner's (made by an older version of "

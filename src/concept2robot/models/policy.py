@@ -175,8 +175,19 @@ class Actor(nn.Module):
         action = torch.cat([goal, forces.reshape(goal.shape[0], -1)], dim=1)
         return (action, pre) if return_preact else action
 
+    def drop_encoder(self) -> None:
+        """Remove the actor's own task encoder, for a learner whose actor reads another network's embedding.
+
+        Why: such an actor never uses it, so it should neither sit in checkpoints nor look trained. It is
+        built first and then dropped, so that a seed draws the same initial heads (and critic) either way.
+        """
+        self.encoder = None
+
     def forward(self, images: ImagesLike, instructions: Instructions) -> torch.Tensor:
         """Flat action (B, 7 + 7T) in the TrajectoryModel layout."""
+        if self.encoder is None:
+            raise ValueError("this actor has no encoder of its own (actor_input='critic'): act through its "
+                             "learner (DDPGCEM.act), which feeds it the critic's embedding")
         return self.from_embedding(self.encoder(images, instructions))
 
 

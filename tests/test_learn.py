@@ -428,8 +428,8 @@ def test_an_actor_input_critic_checkpoint_that_still_carries_the_actors_own_enco
     for _ in range(2):
         learner.update(b0)
     new_format = copy.deepcopy(learner.state_dict())  # a checkpoint on disk: not the live tensors
-    old_encoder = TaskEncoder(enc, vision=learner.config.vision).state_dict()
-    n_enc = len(list(TaskEncoder(enc, vision=learner.config.vision).parameters()))
+    encoder = TaskEncoder(enc, vision=learner.config.vision)
+    old_encoder, n_enc = encoder.state_dict(), len(list(encoder.parameters()))
     opt = new_format["actor_opt"]
     old_format = dict(new_format)
     old_format["actor"] = {**{f"encoder.{k}": v for k, v in old_encoder.items()}, **new_format["actor"]}

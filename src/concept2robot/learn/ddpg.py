@@ -586,10 +586,8 @@ class DDPGCEM:
         return {"state": {int(i) - dropped: v for i, v in opt["state"].items()}, "param_groups": [group]}
 
     def _load_nets(self, state: Mapping[str, Any]) -> None:
-        actor_state = state["actor"]
         drop = set(self._saved_actor_encoder_keys(state))
-        if drop:
-            actor_state = {k: v for k, v in actor_state.items() if k not in drop}
+        actor_state = {k: v for k, v in state["actor"].items() if k not in drop}
         try:
             self.actor.load_state_dict(actor_state)
             self.critic.load_state_dict(state["critic"])

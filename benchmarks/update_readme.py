@@ -265,7 +265,8 @@ PAIRED_ROWS = (("video_front", "video"), ("video", "no_cem"), ("video", "goal_on
 
 # Pairs also compared on their learning curves (compare_rows.py --metric curve|at:EP): the paper's
 # claim for CEM is about learning, so its pair is read at the first evaluation and over the whole curve too.
-CURVE_PAIRS = {("video", "no_cem"): ("at:256", "curve"), ("no_cem_alr5", "video_alr5"): ("at:256", "curve"), ("video_front", "no_cem_front"): ("at:256", "curve")}
+CURVE_PAIRS = {pair: ("at:256", "curve") for pair in (("video", "no_cem"), ("no_cem_alr5", "video_alr5"),
+                                                       ("video_front", "no_cem_front"))}
 
 
 def paired_lines(s: dict, metrics: tuple[str, ...] = ("success",)) -> list[str]:

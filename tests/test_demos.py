@@ -182,6 +182,40 @@ def test_raised_near_misses_do_the_put_in_the_air_and_a_data_set_keeps_one_kind(
     assert abs(held.positions("block")[-1, 2] - miss.positions("block")[-1, 2]) > 0.1
 
 
+def test_scaled_near_misses_carry_short_along_the_same_line_and_a_data_set_keeps_one_kind(tmp_path):
+    """``near_miss_scale``: 42's carry towards the box ("Moving something closer to something") scaled to
+    0.3-0.75 of its reach, along the same line and at the same height, so the gap shrinks by less than the
+    predicate's 10 cm; kept as a near miss. Raised and scaled together are refused, and a data set of
+    turned near misses refuses scaled ones."""
+    from concept2robot.demos.generate import attempt_near_miss, check_near_miss_turn, scaled_motion
+    from concept2robot.tasks import predicates as P
+
+    pivot = np.array([0.5, 0.2, 0.1])
+    keys = [KeyPose(0.3, pivot + [0.0, 0.0, 0.05], 0.0), KeyPose(0.6, pivot + [0.0, -0.12, 0.02], 1.0)]
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        near, far = scaled_motion(keys, pivot, rng, (0.3, 0.75))
+        assert np.allclose(near.pos, keys[0].pos)  # over the object it starts at: unmoved
+        reach = np.asarray(far.pos) - pivot
+        assert 0.3 * 0.12 - 1e-9 <= -reach[1] <= 0.75 * 0.12 + 1e-9 and abs(reach[0]) < 1e-12
+        assert abs(far.pos[2] - keys[1].pos[2]) < 1e-12 and far.opening == 1.0  # height and gripper kept
+    scale = (0.3, 0.75)
+    demo, scene, spec, _ = perform(42, 0, 0, render_every=0)
+    miss, miss_scene, _, _ = perform(42, 0, 0, render_every=0, kind="near_miss", scale_range=scale)
+    assert spec.success(demo, scene) and not spec.success(miss, miss_scene)
+    d_demo, d_miss = P.displacement(demo, "block")[:2], P.displacement(miss, "block")[:2]
+    assert d_demo @ d_miss / np.linalg.norm(d_demo) / np.linalg.norm(d_miss) > 0.98  # the same line ...
+    assert 0.2 * np.linalg.norm(d_demo) < np.linalg.norm(d_miss) < 0.85 * np.linalg.norm(d_demo)  # ... short
+    assert attempt_near_miss(42, 0, 0, scale_range=scale)["success"]
+    with pytest.raises(ValueError, match="not both"):
+        DemoConfig(near_miss_raise=(0.0, 0.0), near_miss_scale=scale)
+    with pytest.raises(ValueError, match="near_miss_scale"):
+        DemoConfig(near_miss_scale=(0.8, 0.3))
+    check_near_miss_turn(tmp_path, DemoConfig(near_miss_per_task=2))
+    with pytest.raises(ValueError, match="near-miss-scale"):
+        check_near_miss_turn(tmp_path, DemoConfig(near_miss_per_task=2, near_miss_scale=scale))
+
+
 def test_varied_motion_keeps_the_gripper_sequence_and_the_order_and_varies_the_path():
     """``varied_motion`` skips only via-points (keys that keep the gripper as it was), so every grasp and
     release stays; key poses stay in time order, a minimum gap apart; over many draws it skips a

@@ -23,6 +23,9 @@ def register(sub) -> None:
     g.add_argument("--near-miss-raise", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                    help="near misses are instead the motion raised LOW-HIGH m, the gripper never changing "
                         "(done in the air, never let go; e.g. 0.12 0.3; 0 0: the motion itself, never letting go)")
+    g.add_argument("--near-miss-scale", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                   help="near misses are instead the motion with its reach scaled by a fraction LOW-HIGH about the "
+                        "object it starts at (a carry or push that stops short; e.g. 0.3 0.75)")
     g.add_argument("--motion-variety", action="store_true",
                    help="vary each demonstration's key poses: skip a via-point, take a detour, reach each pose a "
                         "little elsewhere and earlier or later (kept only if the task's predicate holds), so the "
@@ -55,7 +58,9 @@ def cmd_generate(args) -> int:
                                                  **({"near_miss_turn": tuple(args.near_miss_turn)}
                                                     if args.near_miss_turn else {}),
                                                  **({"near_miss_raise": tuple(args.near_miss_raise)}
-                                                    if args.near_miss_raise else {})),
+                                                    if args.near_miss_raise else {}),
+                                                 **({"near_miss_scale": tuple(args.near_miss_scale)}
+                                                    if args.near_miss_scale else {})),
                      progress=not args.json)
     elapsed = time.perf_counter() - t0
     kept = sum(stats[str(t)]["kept"] for t in tasks if str(t) in stats)

@@ -32,6 +32,7 @@ TABLE_COLOURS = [(0.62, 0.5, 0.38), (0.75, 0.7, 0.6), (0.45, 0.33, 0.25), (0.55,
 
 NEAR_MISS_TURN = (40.0, 80.0)  # degrees: how far a near miss turns the task's motion about the vertical (default)
 NEAR_MISS_RAISE = (0.12, 0.3)  # m: how far a raised near miss lifts the task's motion (``near_miss_raise``)
+NEAR_MISS_SCALE = (0.3, 0.75)  # a scaled near miss's reach, as a fraction of the script's (``near_miss_scale``)
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,8 @@ class DemoConfig:
     # a turn that still meets the predicate is not kept, so a low end inside the task's cone costs attempts only
     near_miss_raise: tuple[float, float] | None = None  # m (low, high): near misses are instead the motion
     # raised by this much with the gripper never changing (raised_motion); None: turned
+    near_miss_scale: tuple[float, float] | None = None  # (low, high): near misses are instead the motion with
+    # its reach scaled by this fraction (scaled_motion: a carry or push that stops short); None: turned
     motion_variety: bool = False  # vary each demonstration's key poses (varied_motion): which via-points it
     # passes, detours, where and when each key pose is reached. False: every demonstration follows its
     # task's script, varied only in speed (the data of the shipped classifier)
@@ -60,6 +63,10 @@ class DemoConfig:
             raise ValueError(f"near_miss_turn must be degrees with 0 < low <= high <= 180, got {self.near_miss_turn}")
         if self.near_miss_raise is not None and not 0.0 <= self.near_miss_raise[0] <= self.near_miss_raise[1] <= 1.0:
             raise ValueError(f"near_miss_raise must be metres with 0 <= low <= high <= 1, got {self.near_miss_raise}")
+        if self.near_miss_scale is not None and not 0.0 <= self.near_miss_scale[0] <= self.near_miss_scale[1] <= 3.0:
+            raise ValueError(f"near_miss_scale must be fractions with 0 <= low <= high <= 3, got {self.near_miss_scale}")
+        if self.near_miss_raise is not None and self.near_miss_scale is not None:
+            raise ValueError("near misses are raised or scaled, not both: give --near-miss-raise or --near-miss-scale")
         from ..sim.world import camera_name
 
         object.__setattr__(self, "camera", camera_name(self.camera))  # one spelling per camera
@@ -74,6 +81,8 @@ class DemoConfig:
         """How this data set's near misses spoil the motion (recorded in ``near_miss.json``)."""
         if self.near_miss_raise is not None:
             return {"raise_m": [float(v) for v in self.near_miss_raise]}
+        if self.near_miss_scale is not None:
+            return {"scale": [float(v) for v in self.near_miss_scale]}
         return {"turn_degrees": [float(v) for v in self.near_miss_turn]}
 
 
@@ -297,9 +306,26 @@ def raised_motion(keys, rng: np.random.Generator, raise_range: tuple[float, floa
     return [replace(k, pos=np.asarray(k.pos, float) + [0.0, 0.0, dz], opening=keys[0].opening) for k in keys]
 
 
+def scaled_motion(keys, pivot: np.ndarray, rng: np.random.Generator,
+                  scale_range: tuple[float, float] = NEAR_MISS_SCALE):
+    """The task's key poses with their horizontal offset from ``pivot`` (the object the task starts at)
+    scaled by one factor drawn from ``scale_range``, heights and gripper kept: the same motion reaching
+    short (or, above 1, too far). Returns keys.
+
+    Why: on 42 ("Moving something closer to something") the video reward paid a carry 0.75 times the
+    learnt one's length more than the carry itself (0.334 against 0.267; depth probe, session 36), and
+    that shorter carry fails the predicate; the classifier had never seen a motion that stops short.
+    """
+    f = float(rng.uniform(*scale_range))
+    pivot = np.asarray(pivot, float) * [1.0, 1.0, 0.0]
+    flat = np.array([1.0, 1.0, 0.0])
+    return [replace(k, pos=np.asarray(k.pos, float) * [0.0, 0.0, 1.0] + pivot + f * (np.asarray(k.pos, float) - pivot) * flat)
+            for k in keys]
+
+
 def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=None, kind: str = "demo",
             turn_range: tuple[float, float] = NEAR_MISS_TURN, raise_range: tuple[float, float] | None = None,
-            variety: bool = False, camera: str = MAIN_VIEW):
+            variety: bool = False, camera: str = MAIN_VIEW, scale_range: tuple[float, float] | None = None):
     """Perform one randomised attempt: (record, scene, randomised spec, placeholder words).
 
     ``render_every=0`` films only the first and last frame (yield measurements, diagnosis); the
@@ -307,7 +333,7 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
     ``kind``: "demo" the task's motion script; "background" the hand holds nothing and moves beside
     the objects (:func:`background_motion`); "near_miss" the script turned off its direction
     (:func:`near_miss_motion`, by ``turn_range`` degrees), or with ``raise_range`` lifted and never
-    letting go (:func:`raised_motion`). ``variety``: a demonstration's key poses are varied
+    letting go (:func:`raised_motion`), or with ``scale_range`` reaching short (:func:`scaled_motion`). ``variety``: a demonstration's key poses are varied
     (:func:`varied_motion`; drawn from a stream of its own, so the scene is the same as without).
     ``camera``: the pose (``sim.world.CAMERAS``) the camera is jittered about; the jitter, light and
     scene draws are the same whichever it is.
@@ -351,6 +377,8 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
             held = None
         elif kind == "near_miss" and raise_range is not None:
             keys = raised_motion(keys, rng, raise_range)
+        elif kind == "near_miss" and scale_range is not None:
+            keys = scaled_motion(keys, scene.pos(spec.start.anchor), rng, scale_range)
         elif kind == "near_miss":
             start, keys = near_miss_motion(keys, start, scene.pos(spec.start.anchor), rng, turn_range)
         hand.place(start, hold=held)
@@ -387,12 +415,14 @@ def attempt_background(task_id: int, index: int, seed: int, camera: str = MAIN_V
 
 
 def attempt_near_miss(task_id: int, index: int, seed: int, turn_range: tuple[float, float] = NEAR_MISS_TURN,
-                      raise_range: tuple[float, float] | None = None, camera: str = MAIN_VIEW) -> dict:
-    """One near-miss attempt (:func:`near_miss_motion`, or :func:`raised_motion` with ``raise_range``):
+                      raise_range: tuple[float, float] | None = None, camera: str = MAIN_VIEW,
+                      scale_range: tuple[float, float] | None = None) -> dict:
+    """One near-miss attempt (:func:`near_miss_motion`, :func:`raised_motion` with ``raise_range``, or
+    :func:`scaled_motion` with ``scale_range``):
     kept when the spoilt motion moved some object but the task's success predicate fails, so the
     clip shows the task's motion done wrong."""
     record, scene, spec, _ = perform(task_id, index, seed, kind="near_miss", turn_range=turn_range,
-                                     raise_range=raise_range, camera=camera)
+                                     raise_range=raise_range, camera=camera, scale_range=scale_range)
     moved = _largest_travel(record, spec.object_names) >= NEAR_MISS_MOVED
     ok = (not record.failed) and moved and not spec.success(record, scene)
     return _result(task_id, index, ok, record, [])
@@ -425,6 +455,7 @@ class AttemptJob:
     kind: str = "demo"
     turn_range: tuple[float, float] = NEAR_MISS_TURN  # near misses only
     raise_range: tuple[float, float] | None = None  # near misses only: raised instead of turned
+    scale_range: tuple[float, float] | None = None  # near misses only: scaled instead of turned
     variety: bool = False  # demonstrations only: varied_motion
     camera: str = MAIN_VIEW
 
@@ -433,7 +464,7 @@ ATTEMPTS = {  # per clip kind: how one job is attempted
     "demo": lambda job: attempt(job.task, job.index, job.seed, job.variety, job.camera),
     "background": lambda job: attempt_background(job.task, job.index, job.seed, job.camera),
     "near_miss": lambda job: attempt_near_miss(job.task, job.index, job.seed, job.turn_range, job.raise_range,
-                                               job.camera),
+                                               job.camera, job.scale_range),
 }
 
 
@@ -480,7 +511,7 @@ def check_near_miss_turn(out: Path, config: DemoConfig) -> None:
     per data set."""
     if config.near_miss_per_task:
         _keep_one_style(out / "near_miss.json", config.near_miss_style, "near misses",
-                        "--near-miss-turn / --near-miss-raise")
+                        "--near-miss-turn / --near-miss-raise / --near-miss-scale")
 
 
 def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progress: bool = True) -> dict:
@@ -530,9 +561,10 @@ def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progr
             limit = want * config.max_attempts_factor
             while kept < want and next_index < limit:
                 wave = list(range(next_index, min(limit, next_index + max(2, 2 * config.workers))))
-                jobs = [AttemptJob(task_id, i, config.seed, kind, tuple(config.near_miss_turn),
-                                   tuple(config.near_miss_raise) if config.near_miss_raise else None,
-                                   config.motion_variety, config.camera) for i in wave]
+                jobs = [AttemptJob(task_id, i, config.seed, kind, turn_range=tuple(config.near_miss_turn),
+                                   raise_range=tuple(config.near_miss_raise) if config.near_miss_raise else None,
+                                   scale_range=tuple(config.near_miss_scale) if config.near_miss_scale else None,
+                                   variety=config.motion_variety, camera=config.camera) for i in wave]
                 results = pool.map(_attempt_job, jobs) if pool else [_attempt_job(j) for j in jobs]
                 for res in results:  # in attempt order: the kept set does not depend on workers
                     next_index = res["index"] + 1

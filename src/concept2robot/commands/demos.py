@@ -25,7 +25,7 @@ def register(sub) -> None:
                         "(done in the air, never let go; e.g. 0.12 0.3; 0 0: the motion itself, never letting go)")
     g.add_argument("--near-miss-scale", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                    help="near misses are instead the motion with its reach scaled by a fraction LOW-HIGH about the "
-                        "object it starts at (a carry or push that stops short; e.g. 0.3 0.75)")
+                        "object it starts at (a carry or push that stops short, or above 1 goes too far; e.g. 0.3 0.75)")
     g.add_argument("--motion-variety", action="store_true",
                    help="vary each demonstration's key poses: skip a via-point, take a detour, reach each pose a "
                         "little elsewhere and earlier or later (kept only if the task's predicate holds), so the "

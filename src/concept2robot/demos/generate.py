@@ -317,10 +317,13 @@ def scaled_motion(keys, pivot: np.ndarray, rng: np.random.Generator,
     that shorter carry fails the predicate; the classifier had never seen a motion that stops short.
     """
     f = float(rng.uniform(*scale_range))
-    pivot = np.asarray(pivot, float) * [1.0, 1.0, 0.0]
-    flat = np.array([1.0, 1.0, 0.0])
-    return [replace(k, pos=np.asarray(k.pos, float) * [0.0, 0.0, 1.0] + pivot + f * (np.asarray(k.pos, float) - pivot) * flat)
-            for k in keys]
+    out = []
+    for k in keys:
+        pos = np.asarray(k.pos, float)
+        scaled = np.asarray(pivot, float) + f * (pos - np.asarray(pivot, float))
+        scaled[2] = pos[2]  # heights kept: only the reach along the table changes
+        out.append(replace(k, pos=scaled))
+    return out
 
 
 def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=None, kind: str = "demo",
@@ -333,8 +336,9 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
     ``kind``: "demo" the task's motion script; "background" the hand holds nothing and moves beside
     the objects (:func:`background_motion`); "near_miss" the script turned off its direction
     (:func:`near_miss_motion`, by ``turn_range`` degrees), or with ``raise_range`` lifted and never
-    letting go (:func:`raised_motion`), or with ``scale_range`` reaching short (:func:`scaled_motion`). ``variety``: a demonstration's key poses are varied
-    (:func:`varied_motion`; drawn from a stream of its own, so the scene is the same as without).
+    letting go (:func:`raised_motion`), or with ``scale_range`` reaching short (:func:`scaled_motion`).
+    ``variety``: a demonstration's key poses are varied (:func:`varied_motion`; drawn from a stream of its
+    own, so the scene is the same as without).
     ``camera``: the pose (``sim.world.CAMERAS``) the camera is jittered about; the jitter, light and
     scene draws are the same whichever it is.
     """

@@ -290,3 +290,21 @@ def test_demonstrations_filmed_from_the_side_do_the_same_motion_and_a_data_set_k
     assert DemoConfig(camera="0.90,0.8,0.8:0.5,0,0.05").camera == "0.9,0.8,0.8:0.5,0,0.05"
     with pytest.raises(ValueError, match="bad camera pose"):
         DemoConfig(camera="0.9,0.8:0.5,0,0.05")
+
+
+def test_generate_command_counts_what_this_run_made_when_resumed(tmp_path, capsys):
+    """`c2r demos generate --json`: ``made`` and ``made_unlabelled`` count the clips this run added, so a
+    resumed data set's rate is not its whole size over one run's time; ``unlabelled`` lists only this run's
+    tasks' background and near-miss rows."""
+    from concept2robot.cli import main
+
+    out = tmp_path / "d"
+    base = ["demos", "generate", "--out", str(out), "--tasks", "42", "--near-miss-scale", "0.3", "0.75",
+            "--workers", "1", "--json"]
+    assert main([*base, "--per-task", "1", "--near-miss-per-task", "1"]) == 0
+    first = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert (first["kept"], first["made"], first["made_unlabelled"]) == (1, 1, 1)
+    assert main([*base, "--per-task", "2", "--near-miss-per-task", "1"]) == 0
+    second = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert (second["kept"], second["made"], second["made_unlabelled"]) == (2, 1, 0)
+    assert list(second["unlabelled"]) == ["near_miss 42"] and second["unlabelled"]["near_miss 42"]["kept"] == 1

@@ -45,11 +45,14 @@ def register(sub) -> None:
 
 def cmd_generate(args) -> int:
     import time
+    from pathlib import Path
 
     from ..demos.generate import DemoConfig, generate
     from ..tasks.registry import get_task, task_ids
 
     tasks = [get_task(t).id for t in args.tasks] if args.tasks else task_ids()
+    yield_path = Path(args.out) / "yield.json"
+    before = json.loads(yield_path.read_text()) if yield_path.exists() else {}  # a resumed data set's clips so far
     t0 = time.perf_counter()
     stats = generate(args.out, tasks, DemoConfig(per_task=args.per_task, seed=args.seed, workers=args.workers,
                                                  background_per_task=args.background_per_task,
@@ -64,17 +67,26 @@ def cmd_generate(args) -> int:
                      progress=not args.json)
     elapsed = time.perf_counter() - t0
     kept = sum(stats[str(t)]["kept"] for t in tasks if str(t) in stats)
+    unlabelled = [k for k in stats if k.startswith(("background ", "near_miss ")) and int(k.split()[1]) in tasks]
+
+    def made(key: str) -> int:  # clips this run added (a resumed data set keeps its earlier ones)
+        return stats.get(key, {}).get("kept", 0) - before.get(key, {}).get("kept", 0)
+
+    made_demos, made_unlabelled = sum(made(str(t)) for t in tasks), sum(made(k) for k in unlabelled)
     if args.json:
-        print(json.dumps({"tasks": {t: stats.get(str(t)) for t in tasks}, "seconds": elapsed, "kept": kept}))
+        print(json.dumps({"tasks": {t: stats.get(str(t)) for t in tasks}, "seconds": elapsed, "kept": kept,
+                          "made": made_demos, "made_unlabelled": made_unlabelled,
+                          "unlabelled": {k: stats[k] for k in unlabelled}}))
     else:
         for t in tasks:
             s = stats.get(str(t), {})
             print(f"{t:>4}  kept {s.get('kept', 0):>4} of {s.get('attempts', 0):>4} attempts "
                   f"(yield {s.get('yield', 0):.2f})  {get_task(t).template}")
-        for key, s in stats.items():
-            if key.startswith(("background ", "near_miss ")):
-                print(f"{key}: kept {s['kept']} of {s['attempts']} attempts")
-        print(f"{kept} demonstrations in {elapsed:.0f} s ({kept / max(elapsed, 1e-9):.2f} per s) -> {args.out}")
+        for key in unlabelled:
+            print(f"{key}: kept {stats[key]['kept']} of {stats[key]['attempts']} attempts")
+        print(f"{made_demos} demonstrations and {made_unlabelled} unlabelled clips made in {elapsed:.0f} s "
+              f"({(made_demos + made_unlabelled) / max(elapsed, 1e-9):.2f} per s); {kept} demonstrations of "
+              f"these tasks in {args.out}")
     short = [t for t in tasks if stats.get(str(t), {}).get("kept", 0) < args.per_task]
     if short:
         print(f"warning: fewer than {args.per_task} kept for tasks {short} (low yield)")

@@ -45,14 +45,14 @@ def register(sub) -> None:
 
 def cmd_generate(args) -> int:
     import time
-    from pathlib import Path
 
-    from ..demos.generate import DemoConfig, generate
+    from ..demos.generate import DemoConfig, generate, yield_table
     from ..tasks.registry import get_task, task_ids
 
     tasks = [get_task(t).id for t in args.tasks] if args.tasks else task_ids()
-    yield_path = Path(args.out) / "yield.json"
-    before = json.loads(yield_path.read_text()) if yield_path.exists() else {}  # a resumed data set's clips so far
+    before = yield_table(args.out)  # a resumed data set's clips so far
+    raise_m = tuple(args.near_miss_raise) if args.near_miss_raise else None
+    scale = tuple(args.near_miss_scale) if args.near_miss_scale else None
     t0 = time.perf_counter()
     stats = generate(args.out, tasks, DemoConfig(per_task=args.per_task, seed=args.seed, workers=args.workers,
                                                  background_per_task=args.background_per_task,
@@ -60,10 +60,7 @@ def cmd_generate(args) -> int:
                                                  motion_variety=args.motion_variety, camera=args.camera,
                                                  **({"near_miss_turn": tuple(args.near_miss_turn)}
                                                     if args.near_miss_turn else {}),
-                                                 **({"near_miss_raise": tuple(args.near_miss_raise)}
-                                                    if args.near_miss_raise else {}),
-                                                 **({"near_miss_scale": tuple(args.near_miss_scale)}
-                                                    if args.near_miss_scale else {})),
+                                                 near_miss_raise=raise_m, near_miss_scale=scale),
                      progress=not args.json)
     elapsed = time.perf_counter() - t0
     kept = sum(stats[str(t)]["kept"] for t in tasks if str(t) in stats)

@@ -18,6 +18,7 @@ import numpy as np
 from ..sim.record import MAIN_VIEW
 
 ID_STRIDE = 100000
+YIELD_FILE = "yield.json"  # a data set's yield table: attempts and kept clips per task and clip kind
 VALIDATION_EVERY = 5  # every 5th kept demonstration of a task goes to the validation split
 
 COLOURS = {
@@ -317,10 +318,11 @@ def scaled_motion(keys, pivot: np.ndarray, rng: np.random.Generator,
     that shorter carry fails the predicate; the classifier had never seen a motion that stops short.
     """
     f = float(rng.uniform(*scale_range))
+    pivot = np.asarray(pivot, float)
     out = []
     for k in keys:
         pos = np.asarray(k.pos, float)
-        scaled = np.asarray(pivot, float) + f * (pos - np.asarray(pivot, float))
+        scaled = pivot + f * (pos - pivot)
         scaled[2] = pos[2]  # heights kept: only the reach along the table changes
         out.append(replace(k, pos=scaled))
     return out
@@ -490,14 +492,14 @@ def _keep_one_style(path: Path, style: dict, what: str, flags: str, legacy: dict
 def check_motion_style(out: Path, config: DemoConfig) -> None:
     """How the demonstrations move (``out/motion.json``), one way per data set. A data set without the
     file was made before it existed: scripted."""
-    legacy = {"motion_variety": False} if (out / "yield.json").exists() else None
+    legacy = {"motion_variety": False} if (out / YIELD_FILE).exists() else None
     _keep_one_style(out / "motion.json", config.style, "demonstrations", "--motion-variety setting", legacy)
 
 
 def check_camera(out: Path, config: DemoConfig) -> None:
     """The camera the clips are filmed from (``out/camera.json``), one per data set; a data set without
     the file was made before it existed: the front camera. A classifier trained on it records it."""
-    legacy = {"camera": MAIN_VIEW} if (out / "yield.json").exists() else None
+    legacy = {"camera": MAIN_VIEW} if (out / YIELD_FILE).exists() else None
     _keep_one_style(out / "camera.json", {"camera": config.camera}, "clips", "--camera", legacy)
 
 
@@ -507,7 +509,7 @@ def dataset_camera(root: str | os.PathLike) -> str | None:
     root = Path(root)
     if (root / "camera.json").exists():
         return str(json.loads((root / "camera.json").read_text())["camera"])
-    return MAIN_VIEW if (root / "yield.json").exists() else None
+    return MAIN_VIEW if (root / YIELD_FILE).exists() else None
 
 
 def check_near_miss_turn(out: Path, config: DemoConfig) -> None:
@@ -516,6 +518,12 @@ def check_near_miss_turn(out: Path, config: DemoConfig) -> None:
     if config.near_miss_per_task:
         _keep_one_style(out / "near_miss.json", config.near_miss_style, "near misses",
                         "--near-miss-turn / --near-miss-raise / --near-miss-scale")
+
+
+def yield_table(out: str | os.PathLike) -> dict:
+    """The yield table a data set has so far (empty for a new one): what :func:`generate` resumes from."""
+    path = Path(out) / YIELD_FILE
+    return json.loads(path.read_text()) if path.exists() else {}
 
 
 def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progress: bool = True) -> dict:
@@ -532,8 +540,8 @@ def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progr
 
     out = Path(out)
     writer = SthSthWriter(out, fps=config.fps)
-    yield_path = out / "yield.json"
-    stats = json.loads(yield_path.read_text()) if yield_path.exists() else {}
+    yield_path = out / YIELD_FILE
+    stats = yield_table(out)
     check_near_miss_turn(out, config)
     check_motion_style(out, config)
     check_camera(out, config)

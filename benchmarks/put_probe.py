@@ -54,7 +54,7 @@ def main() -> None:
     ap.add_argument("--classifier", nargs="+", default=["builtin"],
                     help="one checkpoint, or several: their geometric-mean ensemble (video and image members)")
     ap.add_argument("--tasks", type=int, nargs="+", default=[104, 105])
-    ap.add_argument("--looks", nargs="+", choices=["robot", "hand"], default=["robot", "hand"])
+    ap.add_argument("--looks", nargs="+", choices=["robot", "hand", "objects"], default=["robot", "hand"])
     ap.add_argument("--scenes", type=int, default=8, help="held-out test scenes per task")
     ap.add_argument("--tag", default=None, help="key of this classifier's rows (default: the classifiers' names, "
                     "a checkpoint by its run folder, joined by '+')")

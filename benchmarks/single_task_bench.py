@@ -131,8 +131,9 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="DDPGConfig overrides, e.g. critic_heads=1 actor_imitation=0 (ablations)")
-    ap.add_argument("--robot-look", choices=["robot", "hand"], default="robot",
-                    help="hand: frames show the demonstrator's hand in the robot's place (use with --tag)")
+    ap.add_argument("--robot-look", choices=["robot", "hand", "objects"], default="robot",
+                    help="hand: frames show the demonstrator's hand in the robot's place; objects: the robot is not "
+                         "drawn (with a --hide-actor classifier); use with --tag")
     ap.add_argument("--updates-per-episode", type=float, default=DEFAULTS.updates_per_episode,
                     help="learner updates (critic steps) per training episode; 0.5 in the rows without _u2 "
                          "from before session 10")

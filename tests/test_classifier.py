@@ -603,3 +603,34 @@ def test_a_classifier_scores_the_view_of_its_cameras_data_and_an_ensemble_reads_
     capsys.readouterr()
     rewards = ReplayBuffer.load(run / "replay.npz").all().rewards
     assert len(rewards) == 8 and np.all(np.isfinite(rewards)) and np.all((rewards >= 0) & (rewards <= 1) | np.isclose(rewards, -0.1))
+
+
+def test_a_classifier_of_clips_that_hide_the_actor_scores_only_robot_less_episodes(trained, data, tmp_path, capsys):
+    """A data set whose demonstrator is not drawn (``actor.json``: hidden) makes a classifier that records it;
+    a stage-1 run must then hide the robot (``--robot-look objects``), and a classifier of clips that show the
+    hand refuses that look; resuming on data that shows the actor differently is refused."""
+    import shutil
+
+    from concept2robot.rewards.training import check_look_fits
+
+    front, _ = trained
+    hidden_data = tmp_path / "hidden_data"
+    shutil.copytree(data, hidden_data)
+    (hidden_data / "actor.json").write_text(json.dumps({"actor": "hidden"}))
+    hidden = tmp_path / "hidden.pt"
+    train_classifier(hidden_data, "compact", hidden, epochs=1, tensorboard=False, init_from=front, **FAST)
+    assert checkpoint_info(hidden)["config"]["actor"] == "hidden" and checkpoint_info(front)["config"]["actor"] == "hand"
+    check_look_fits(hidden, "objects")
+    check_look_fits(front, "robot")
+    check_look_fits(front, "hand")
+    with pytest.raises(ValueError, match="--robot-look objects"):
+        check_look_fits(hidden, "robot")
+    with pytest.raises(ValueError, match="--robot-look robot"):
+        check_look_fits(front, "objects")
+    with pytest.raises(CheckpointMismatchError, match="actor"):
+        train_classifier(data, "compact", hidden, epochs=2, tensorboard=False, **FAST)
+    # the CLI names the fix before any episode runs
+    args = ["train", "single", "--task", "93", "--classifier", str(hidden), "--episodes", "4", "--workers", "1",
+            "--out", str(tmp_path / "run")]
+    assert cli.main(args) == 2
+    assert "--robot-look objects" in capsys.readouterr().err

@@ -308,3 +308,25 @@ def test_generate_command_counts_what_this_run_made_when_resumed(tmp_path, capsy
     second = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert (second["kept"], second["made"], second["made_unlabelled"]) == (2, 1, 0)
     assert list(second["unlabelled"]) == ["near_miss 42"] and second["unlabelled"]["near_miss 42"]["kept"] == 1
+
+
+def test_a_hidden_actor_moves_the_objects_alike_unseen_and_a_data_set_keeps_one_way(tmp_path):
+    """``hide_actor``: the same scene and physics as a drawn hand, but between the first and the last frame
+    only what the objects did changes pixels; a data set records it (``actor.json``) and refuses the other way."""
+    from concept2robot.demos.generate import dataset_actor
+
+    shown, _, _, _ = perform(93, 2, 0)
+    hidden, _, _, _ = perform(93, 2, 0, hide_actor=True)
+    np.testing.assert_allclose(shown.object_poses, hidden.object_poses, atol=1e-9)
+
+    def changed(frames) -> int:  # pixels that differ from the first frame in any later frame
+        f = frames.astype(int)
+        return int((np.abs(f[1:] - f[:1]).sum(-1) > 30).any(0).sum())
+
+    assert changed(hidden.frames) * 3 < changed(shown.frames), (changed(hidden.frames), changed(shown.frames))
+    assert changed(hidden.frames) > 10  # the pushed cube still shows
+    root = tmp_path / "hidden"
+    generate(root, [93], DemoConfig(per_task=1, workers=1, hide_actor=True), progress=False)
+    assert dataset_actor(root) == "hidden" and dataset_actor(tmp_path) == "hand"
+    with pytest.raises(ValueError, match="--hide-actor"):
+        generate(root, [93], DemoConfig(per_task=2, workers=1), progress=False)

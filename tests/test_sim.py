@@ -178,3 +178,29 @@ def test_hand_look_paints_the_demonstrator_over_the_robot_and_keeps_the_physics(
     assert sleeve(hand.record.frames) > 0.005 and sleeve(robot.record.frames) < 0.001
     with pytest.raises(ValueError, match="robot_look"):
         World(SimConfig(robot_look="ghost"))
+
+
+def test_the_objects_look_draws_nothing_of_the_robot_and_keeps_its_physics():
+    """``robot_look="objects"``: where the arm is changes no pixel (it is not drawn), while the robot look
+    shows it; an episode moves the objects exactly as under the robot look."""
+    from concept2robot.sim.world import REST_POSE
+
+    moved = np.asarray(REST_POSE, float) + np.array([0.5, 0.3, 0.0, -0.3, 0.0, 0.4, 0.0])
+    changed = {}
+    for look in ("robot", "objects"):
+        w = World(SimConfig(robot_look=look))
+        w.set_arm(REST_POSE, opening=1.0)
+        a = w.render()
+        w.set_arm(moved, opening=1.0)
+        b = w.render()
+        changed[look] = int((np.abs(a.astype(int) - b.astype(int)).sum(-1) > 0).sum())
+        w.close()
+    assert changed["objects"] == 0 and changed["robot"] > 300, changed
+    records = {}
+    for look in ("robot", "objects"):
+        with EpisodePool(workers=1, render_every=12, robot_look=look) as pool:
+            records[look] = pool.run([Job(93, 3, "oracle")])[0].record
+    np.testing.assert_allclose(records["robot"].object_poses, records["objects"].object_poses, atol=1e-9)
+    assert not np.array_equal(records["robot"].frames, records["objects"].frames)
+    with pytest.raises(ValueError, match="objects"):
+        World(SimConfig(robot_look="ghost"))

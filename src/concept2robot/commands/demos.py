@@ -36,6 +36,10 @@ def register(sub) -> None:
                         "0.9,0.8,0.8:0.5,0,0.05); "
                         "a classifier trained on them scores the robot's episodes from that camera, e.g. "
                         "`--classifier builtin SIDE.pt` scores each episode from the front and the side")
+    g.add_argument("--hide-actor", action="store_true",
+                   help="the hand acts but is not drawn: clips show what the objects do and nothing of who does it; "
+                        "a classifier trained on them scores robot episodes filmed without the robot "
+                        "(`c2r train single --robot-look objects`)")
     g.add_argument("--workers", type=int, default=2)
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--json", action="store_true", help="print the yield table as JSON")
@@ -58,6 +62,7 @@ def cmd_generate(args) -> int:
                                                  background_per_task=args.background_per_task,
                                                  near_miss_per_task=args.near_miss_per_task,
                                                  motion_variety=args.motion_variety, camera=args.camera,
+                                                 hide_actor=args.hide_actor,
                                                  **({"near_miss_turn": tuple(args.near_miss_turn)}
                                                     if args.near_miss_turn else {}),
                                                  near_miss_raise=raise_m, near_miss_scale=scale),

@@ -31,9 +31,10 @@ def register(sub) -> None:
     s.add_argument("--refine", action="store_true",
                    help="video reward: fine-tune the classifier on the policy's own episodes as negatives "
                         "of the task's class (VICE-style), alternating with stage 1")
-    s.add_argument("--robot-look", choices=["robot", "hand"], default="robot",
+    s.add_argument("--robot-look", choices=["robot", "hand", "objects"], default="robot",
                    help="hand: every frame shows the demonstrator's hand in the robot's place (cross-painting), "
-                        "so the classifier scores videos like the ones it learnt from")
+                        "so the classifier scores videos like the ones it learnt from; objects: the robot is not "
+                        "drawn, for a classifier whose demonstrations hid the hand (`c2r demos generate --hide-actor`)")
     s.add_argument("--goal-only", action="store_true", help="H1 ablation: goal only, no forces")
     s.add_argument("--goal-stage", type=float, default=None,
                    help="fraction of the episodes acting goal-only before the forces join (default 0.5, the "

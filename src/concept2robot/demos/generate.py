@@ -57,6 +57,8 @@ class DemoConfig:
     camera: str = MAIN_VIEW  # the camera pose the clips are filmed from, jittered: a sim.world.CAMERAS name
     # or a pose of one's own, EYE:TARGET (sim.world.camera_named);
     # a classifier trained on them scores the robot's episodes from the same camera
+    hide_actor: bool = False  # the hand acts but is not drawn: clips show the objects alone, and a classifier
+    # trained on them scores robot episodes filmed without the robot (``SimConfig.robot_look="objects"``)
 
     def __post_init__(self) -> None:
         lo, hi = self.near_miss_turn
@@ -330,7 +332,8 @@ def scaled_motion(keys, pivot: np.ndarray, rng: np.random.Generator,
 
 def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=None, kind: str = "demo",
             turn_range: tuple[float, float] = NEAR_MISS_TURN, raise_range: tuple[float, float] | None = None,
-            variety: bool = False, camera: str = MAIN_VIEW, scale_range: tuple[float, float] | None = None):
+            variety: bool = False, camera: str = MAIN_VIEW, scale_range: tuple[float, float] | None = None,
+            hide_actor: bool = False):
     """Perform one randomised attempt: (record, scene, randomised spec, placeholder words).
 
     ``render_every=0`` films only the first and last frame (yield measurements, diagnosis); the
@@ -342,7 +345,7 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
     ``variety``: a demonstration's key poses are varied (:func:`varied_motion`; drawn from a stream of its
     own, so the scene is the same as without).
     ``camera``: the pose (``sim.world.CAMERAS``) the camera is jittered about; the jitter, light and
-    scene draws are the same whichever it is.
+    scene draws are the same whichever it is. ``hide_actor``: the hand is not drawn (the same physics).
     """
     if kind not in CLIP_STREAMS:
         raise ValueError(f"unknown clip kind {kind!r}; use one of {tuple(CLIP_STREAMS)}")
@@ -367,7 +370,7 @@ def perform(task_id: int, index: int, seed: int, render_every: int = 1, base=Non
     world.set_camera(eye, target, light)
     table = TABLE_COLOURS[rng.integers(len(TABLE_COLOURS))]
     world.set_table_color((*[float(np.clip(c + rng.uniform(-0.05, 0.05), 0, 1)) for c in table], 1.0))
-    hand = HandActor(world, HandStyle.sample(rng))
+    hand = HandActor(world, HandStyle.sample(rng), visible=not hide_actor)
     hand.pinch = spec.demo.pinch
     try:
         inst = TaskInstance(spec, world)
@@ -403,17 +406,18 @@ def _result(task_id: int, index: int, ok: bool, record, placeholders: list[str])
             "frames": record.frames if ok else None, "reason": record.failure_reason}
 
 
-def attempt(task_id: int, index: int, seed: int, variety: bool = False, camera: str = MAIN_VIEW) -> dict:
+def attempt(task_id: int, index: int, seed: int, variety: bool = False, camera: str = MAIN_VIEW,
+            hide_actor: bool = False) -> dict:
     """One randomised demonstration attempt; returns its frames when the task's predicate holds."""
-    record, scene, spec, words = perform(task_id, index, seed, variety=variety, camera=camera)
+    record, scene, spec, words = perform(task_id, index, seed, variety=variety, camera=camera, hide_actor=hide_actor)
     ok = (not record.failed) and bool(spec.success(record, scene))
     return _result(task_id, index, ok, record, [words[n] for n in spec.placeholder_objects()])
 
 
-def attempt_background(task_id: int, index: int, seed: int, camera: str = MAIN_VIEW) -> dict:
+def attempt_background(task_id: int, index: int, seed: int, camera: str = MAIN_VIEW, hide_actor: bool = False) -> dict:
     """One background attempt in a task's scene: kept when the hand moved but touched nothing and no
     object moved (outlier exposure for the classifier: clips that show none of its classes)."""
-    record, scene, spec, _ = perform(task_id, index, seed, kind="background", camera=camera)
+    record, scene, spec, _ = perform(task_id, index, seed, kind="background", camera=camera, hide_actor=hide_actor)
     still = _largest_travel(record, spec.object_names) < BACKGROUND_STILL
     untouched = not record.contact[1:].any()
     hand_moved = np.linalg.norm(record.ee_positions - record.ee_positions[0], axis=1).max() > 0.08
@@ -422,13 +426,14 @@ def attempt_background(task_id: int, index: int, seed: int, camera: str = MAIN_V
 
 def attempt_near_miss(task_id: int, index: int, seed: int, turn_range: tuple[float, float] = NEAR_MISS_TURN,
                       raise_range: tuple[float, float] | None = None, camera: str = MAIN_VIEW,
-                      scale_range: tuple[float, float] | None = None) -> dict:
+                      scale_range: tuple[float, float] | None = None, hide_actor: bool = False) -> dict:
     """One near-miss attempt (:func:`near_miss_motion`, :func:`raised_motion` with ``raise_range``, or
     :func:`scaled_motion` with ``scale_range``):
     kept when the spoilt motion moved some object but the task's success predicate fails, so the
     clip shows the task's motion done wrong."""
     record, scene, spec, _ = perform(task_id, index, seed, kind="near_miss", turn_range=turn_range,
-                                     raise_range=raise_range, camera=camera, scale_range=scale_range)
+                                     raise_range=raise_range, camera=camera, scale_range=scale_range,
+                                     hide_actor=hide_actor)
     moved = _largest_travel(record, spec.object_names) >= NEAR_MISS_MOVED
     ok = (not record.failed) and moved and not spec.success(record, scene)
     return _result(task_id, index, ok, record, [])
@@ -464,13 +469,14 @@ class AttemptJob:
     scale_range: tuple[float, float] | None = None  # near misses only: scaled instead of turned
     variety: bool = False  # demonstrations only: varied_motion
     camera: str = MAIN_VIEW
+    hide_actor: bool = False
 
 
 ATTEMPTS = {  # per clip kind: how one job is attempted
-    "demo": lambda job: attempt(job.task, job.index, job.seed, job.variety, job.camera),
-    "background": lambda job: attempt_background(job.task, job.index, job.seed, job.camera),
+    "demo": lambda job: attempt(job.task, job.index, job.seed, job.variety, job.camera, job.hide_actor),
+    "background": lambda job: attempt_background(job.task, job.index, job.seed, job.camera, job.hide_actor),
     "near_miss": lambda job: attempt_near_miss(job.task, job.index, job.seed, job.turn_range, job.raise_range,
-                                               job.camera, job.scale_range),
+                                               job.camera, job.scale_range, job.hide_actor),
 }
 
 
@@ -501,6 +507,24 @@ def check_camera(out: Path, config: DemoConfig) -> None:
     the file was made before it existed: the front camera. A classifier trained on it records it."""
     legacy = {"camera": MAIN_VIEW} if (out / YIELD_FILE).exists() else None
     _keep_one_style(out / "camera.json", {"camera": config.camera}, "clips", "--camera", legacy)
+
+
+ACTOR_SHOWN, ACTOR_HIDDEN = "hand", "hidden"  # what a data set's clips show of who acts (``actor.json``)
+
+
+def check_actor(out: Path, config: DemoConfig) -> None:
+    """Whether the clips show the demonstrator's hand (``out/actor.json``), one way per data set; a data set
+    without the file shows it. A classifier trained on it records it (``dataset_actor``)."""
+    legacy = {"actor": ACTOR_SHOWN} if (out / YIELD_FILE).exists() else None
+    _keep_one_style(out / "actor.json", {"actor": ACTOR_HIDDEN if config.hide_actor else ACTOR_SHOWN}, "clips",
+                    "--hide-actor setting", legacy)
+
+
+def dataset_actor(root: str | os.PathLike) -> str:
+    """"hidden" when a generated data set's clips do not draw the demonstrator, else "hand" (the real
+    Sth-Sth v2 and data sets made before ``actor.json``: the actor is in view)."""
+    path = Path(root) / "actor.json"
+    return str(json.loads(path.read_text())["actor"]) if path.exists() else ACTOR_SHOWN
 
 
 def dataset_camera(root: str | os.PathLike) -> str | None:
@@ -545,6 +569,7 @@ def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progr
     check_near_miss_turn(out, config)
     check_motion_style(out, config)
     check_camera(out, config)
+    check_actor(out, config)
     bg_tasks = background_tasks(tasks) if config.background_per_task else []
     nm_tasks = list(tasks) if config.near_miss_per_task else []
     done: dict[int, list[int]] = {t: [] for t in tasks + [BACKGROUND_BASE + t for t in bg_tasks]
@@ -576,7 +601,8 @@ def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progr
                 jobs = [AttemptJob(task_id, i, config.seed, kind, turn_range=tuple(config.near_miss_turn),
                                    raise_range=tuple(config.near_miss_raise) if config.near_miss_raise else None,
                                    scale_range=tuple(config.near_miss_scale) if config.near_miss_scale else None,
-                                   variety=config.motion_variety, camera=config.camera) for i in wave]
+                                   variety=config.motion_variety, camera=config.camera,
+                                   hide_actor=config.hide_actor) for i in wave]
                 results = pool.map(_attempt_job, jobs) if pool else [_attempt_job(j) for j in jobs]
                 for res in results:  # in attempt order: the kept set does not depend on workers
                     next_index = res["index"] + 1

@@ -46,13 +46,17 @@ class HandActor:
     FINGER_LEN = 0.06
     PALM_HALF = (0.035, 0.045, 0.012)
 
-    def __init__(self, world: World, style: HandStyle = HandStyle()):
+    def __init__(self, world: World, style: HandStyle = HandStyle(), visible: bool = True):
+        """``visible=False``: the hand acts but is not drawn (``c2r demos generate --hide-actor``), so a
+        clip shows only what the objects do."""
         self.world = world
         self.style = style
         c = world.client
         self.body, self.grasp_offset, n = build_hand_body(c, style, dynamic=True)
         for link in range(-1, n):
             pb.changeDynamics(self.body, link, lateralFriction=0.9, physicsClientId=c)
+            if not visible:
+                pb.changeVisualShape(self.body, link, rgbaColor=[1, 1, 1, 0], physicsClientId=c)
         self._n_links = n
         self._n_fingers = HAND_FINGERS
         self._open = False
@@ -304,10 +308,8 @@ class HandPainter:
 
     def __init__(self, world: World, style: HandStyle = HandStyle()):
         self.world = world
-        c = world.client
-        for link in range(-1, pb.getNumJoints(world.robot, physicsClientId=c)):
-            pb.changeVisualShape(world.robot, link, rgbaColor=[1, 1, 1, 0], physicsClientId=c)
-        self.body, self.grasp_offset, _ = build_hand_body(c, style, dynamic=False)
+        world.draw_robot_invisible()
+        self.body, self.grasp_offset, _ = build_hand_body(world.client, style, dynamic=False)
 
     def update(self) -> None:
         pos, quat, _, _ = self.world.ee_state()

@@ -233,10 +233,11 @@ def make_reward_model(cfg: SingleTaskConfig):
             raise ValueError(f"--reward {cfg.reward} needs --classifier CKPT (train one with `c2r classifier train`, "
                              "or `--classifier builtin`: the shipped one, which knows all 80 tasks)")
         from ..rewards.reward import make_reward
-        from ..rewards.training import check_knows_task
+        from ..rewards.training import check_knows_task, check_look_fits
 
         for ckpt in [cfg.classifier] if isinstance(cfg.classifier, (str, os.PathLike)) else cfg.classifier:
             check_knows_task(ckpt, cfg.task)
+            check_look_fits(ckpt, cfg.robot_look)
         return make_reward(cfg.reward, ckpt=cfg.classifier, transform=cfg.reward_transform,
                            combine=cfg.ensemble_combine)  # combine is read only by an ensemble
     raise ValueError(f"unknown reward {cfg.reward!r}; use video, image or success")

@@ -32,7 +32,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from concept2robot.demos.sthsth import ClipConfig, LabelSet, SthSthDataset, collate_clips, find_split_file
-from concept2robot.demos.generate import dataset_camera
+from concept2robot.demos.generate import ACTOR_HIDDEN, ACTOR_SHOWN, dataset_actor, dataset_camera
 from concept2robot.rewards.classifiers import ARCHS, default_clip, is_image_arch, make_classifier
 from concept2robot.sim.record import MAIN_VIEW
 
@@ -165,6 +165,18 @@ def check_knows_task(ckpt: str | os.PathLike, task_id: int) -> None:
             f"classifier {ckpt} was not trained on task {task_id} (its {len(trained)} classes: {trained[:12]}"
             f"{' ...' if len(trained) > 12 else ''}); train one whose data set has that task "
             f"(`c2r demos generate --tasks {task_id} ...`, then `c2r classifier train`), or use `--classifier builtin`")
+
+
+def check_look_fits(ckpt: str | os.PathLike, robot_look: str) -> None:
+    """Raise ValueError when a classifier and the robot's look disagree about drawing who acts: one trained
+    on clips that hide the demonstrator (``c2r demos generate --hide-actor``) must score episodes that hide
+    the robot (``robot_look="objects"``), and the others episodes that show it."""
+    actor = (checkpoint_info(ckpt).get("config") or {}).get("actor", ACTOR_SHOWN)
+    if (actor == ACTOR_HIDDEN) != (robot_look == "objects"):
+        fix = "--robot-look objects" if actor == ACTOR_HIDDEN else "--robot-look robot (or hand)"
+        raise ValueError(f"classifier {ckpt} learnt from clips whose demonstrator is {'not ' if actor == ACTOR_HIDDEN else ''}"
+                         f"drawn, but the robot's look is {robot_look!r}; use {fix}, or a classifier trained on "
+                         f"{'clips with the actor hidden (--hide-actor)' if robot_look == 'objects' else 'clips that show the hand'}")
 
 
 def checkpoint_camera(ckpt: str | os.PathLike) -> str:
@@ -464,6 +476,7 @@ def _train(
         "init_from": str(init_from) if init_from is not None else None, "plateau_patience": plateau_patience,
         "trained_classes": sorted(c for c in train_ds.class_counts() if c >= 0),  # what its scores mean anything for
         "camera": dataset_camera(data_dir),  # the view its reward scores (None: the data does not say; the main one)
+        "actor": dataset_actor(data_dir),  # "hidden": its clips never show who acts, so it scores robot-less frames
     }
     model = make_classifier(arch, num_classes=len(labels), **arch_kwargs).to(dev)
     opt = _make_optimizer(optimizer, model.parameters(), lr, weight_decay, momentum)
@@ -486,6 +499,9 @@ def _train(
         if ck.get("config", {}).get("camera", config["camera"]) != config["camera"]:
             raise CheckpointMismatchError(out_ckpt, "camera", ck["config"]["camera"], config["camera"],
                                           "its data set was filmed from another camera; choose another --out")
+        if ck.get("config", {}).get("actor", ACTOR_SHOWN) != config["actor"]:
+            raise CheckpointMismatchError(out_ckpt, "actor", ck["config"].get("actor", ACTOR_SHOWN), config["actor"],
+                                          "its data set shows the demonstrator differently; choose another --out")
         if float(ck.get("config", {}).get("background_weight", 0.0)) != float(background_weight):
             raise CheckpointMismatchError(out_ckpt, "background_weight", ck.get("config", {}).get("background_weight", 0.0),
                                           background_weight, "choose another --out")

@@ -121,7 +121,8 @@ CAMERA_LEFT_TO_RIGHT = np.array([0.0, 1.0, 0.0])
 CAMERA_AWAY = np.array([-1.0, 0.0, 0.0])
 
 
-ROBOT_LOOKS = ("robot", "hand")
+ROBOT_LOOKS = ("robot", "hand", "objects")  # how the robot is drawn: itself, as the demonstrator's hand,
+# or not at all (frames show the objects alone; for a reward learnt from demonstrations whose hand is hidden too)
 
 
 @dataclass(frozen=True)
@@ -133,7 +134,8 @@ class SimConfig:
     table_center_xy: tuple[float, float] = (0.3, 0.0)
     table_rgba: tuple[float, float, float, float] = (0.62, 0.5, 0.38, 1.0)
     gui: bool = False
-    robot_look: str = "robot"  # "robot", or "hand": frames show the demonstrator's hand in its place
+    robot_look: str = "robot"  # "robot"; "hand": frames show the demonstrator's hand in its place; "objects":
+    # the robot is not drawn (it keeps its physics), so frames show what the objects do and nothing of who does it
     views: tuple[str, ...] = ()  # other cameras (``CAMERAS`` names) that film each frame too (``World.render_views``)
 
     def __post_init__(self) -> None:
@@ -247,10 +249,19 @@ class World:
         if self.config.robot_look not in ROBOT_LOOKS:
             raise ValueError(f"robot_look must be one of {ROBOT_LOOKS}, got {self.config.robot_look!r}")
         self.painter = None
+        if self.config.robot_look == "objects":
+            self.draw_robot_invisible()
         if self.config.robot_look == "hand":
             from ..demos.hand import HandPainter  # demos builds on sim; imported only when asked for
 
             self.painter = HandPainter(self)
+
+    def draw_robot_invisible(self) -> None:
+        """Make every visual of the Panda transparent; its physics is unchanged (``hide_robot`` instead moves it
+        away, for demonstrations by the hand). TinyRenderer skips
+        alpha-0 shapes, so a frame also costs about a third."""
+        for link in range(-1, pb.getNumJoints(self.robot, physicsClientId=self.client)):
+            pb.changeVisualShape(self.robot, link, rgbaColor=[1, 1, 1, 0], physicsClientId=self.client)
 
     # --- lifecycle ------------------------------------------------------------------------------
     def close(self) -> None:

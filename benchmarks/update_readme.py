@@ -253,7 +253,7 @@ def headline_section(s: dict) -> list[str]:
 # it ran on: those of sessions 26-36 (`video_front`), or before session 26, when the forces stage scored
 # on p like the goal stage, `video_p`. Rows with fewer common seeds are left to the script.
 PAIRED_ROWS = (("video_front", "video"), ("video", "no_cem"), ("video", "goal_only"), ("video", "success"), ("video", "video_ac"),
-               ("video", "video_2k"), ("no_cem_alr5", "video_alr5"), ("video", "video_alr5"),
+               ("video", "video_2k"), ("no_cem_alr5", "video_alr5"), ("video", "video_alr5"), ("video", "video_hidden"),
                ("video_corner", "video"),
                ("video_p", "video_front"), ("video_front", "no_cem_front"), ("video_p", "no_cem_p"),
                ("video_front", "goal_only_front"), ("video_front", "video_side"),

@@ -555,21 +555,26 @@ def test_outlier_exposure_makes_background_clips_no_class(tmp_path):
         train_classifier(root, "compact", tmp_path / "w1.0.pt", epochs=EPOCHS + 1, tensorboard=False, **FAST)
 
 
+def _fine_tuned_on_a_marked_copy(data, init, out, style_file: str, style: dict):
+    """One epoch from ``init`` on a copy of ``data`` whose ``style_file`` says how its clips were made."""
+    import shutil
+
+    shutil.copytree(data, out)
+    (out / style_file).write_text(json.dumps(style))
+    ckpt = out.with_suffix(".pt")
+    train_classifier(out, "compact", ckpt, epochs=1, tensorboard=False, init_from=init, **FAST)
+    return ckpt
+
+
 def test_a_classifier_scores_the_view_of_its_cameras_data_and_an_ensemble_reads_both(trained, data, tmp_path, capsys):
     """A data set filmed from the side camera makes a classifier that scores ``record.views["side"]``;
     with a front one it makes an ensemble that needs both videos of each episode."""
-    import shutil
-
     from concept2robot.learn.replay import ReplayBuffer
     from concept2robot.rewards.reward import reward_views
     from concept2robot.rewards.training import checkpoint_camera
 
     front, _ = trained
-    side_data = tmp_path / "side_data"
-    shutil.copytree(data, side_data)
-    (side_data / "camera.json").write_text(json.dumps({"camera": "side"}))
-    side = tmp_path / "side.pt"
-    train_classifier(side_data, "compact", side, epochs=1, tensorboard=False, init_from=front, **FAST)
+    side = _fine_tuned_on_a_marked_copy(data, front, tmp_path / "side", "camera.json", {"camera": "side"})
     assert checkpoint_camera(front) == "front" and checkpoint_info(side)["config"]["camera"] == "side"
     # resuming it on data filmed from another camera is refused, naming the field
     with pytest.raises(CheckpointMismatchError, match="camera"):
@@ -609,16 +614,10 @@ def test_a_classifier_of_clips_that_hide_the_actor_scores_only_robot_less_episod
     """A data set whose demonstrator is not drawn (``actor.json``: hidden) makes a classifier that records it;
     a stage-1 run must then hide the robot (``--robot-look objects``), and a classifier of clips that show the
     hand refuses that look; resuming on data that shows the actor differently is refused."""
-    import shutil
-
     from concept2robot.rewards.training import check_look_fits
 
     front, _ = trained
-    hidden_data = tmp_path / "hidden_data"
-    shutil.copytree(data, hidden_data)
-    (hidden_data / "actor.json").write_text(json.dumps({"actor": "hidden"}))
-    hidden = tmp_path / "hidden.pt"
-    train_classifier(hidden_data, "compact", hidden, epochs=1, tensorboard=False, init_from=front, **FAST)
+    hidden = _fine_tuned_on_a_marked_copy(data, front, tmp_path / "hidden", "actor.json", {"actor": "hidden"})
     assert checkpoint_info(hidden)["config"]["actor"] == "hidden" and checkpoint_info(front)["config"]["actor"] == "hand"
     check_look_fits(hidden, "objects")
     check_look_fits(front, "robot")

@@ -14,7 +14,7 @@ import numpy as np
 import pybullet as pb
 
 from ..sim.geometry import matrix_to_quat, quat_to_matrix
-from ..sim.world import World
+from ..sim.world import World, draw_invisible
 
 DRIVE_FORCE = 60.0  # N: a compliant arm, so a quick poke does not fling objects across the table
 
@@ -55,8 +55,8 @@ class HandActor:
         self.body, self.grasp_offset, n = build_hand_body(c, style, dynamic=True)
         for link in range(-1, n):
             pb.changeDynamics(self.body, link, lateralFriction=0.9, physicsClientId=c)
-            if not visible:
-                pb.changeVisualShape(self.body, link, rgbaColor=[1, 1, 1, 0], physicsClientId=c)
+        if not visible:
+            draw_invisible(c, self.body)
         self._n_links = n
         self._n_fingers = HAND_FINGERS
         self._open = False

@@ -155,6 +155,41 @@ def test_warm_start_begins_where_its_checkpoint_ended(trained, data, tmp_path):
         train_classifier(data, "compact", tmp_path / "short.pt", epochs=1, init_from=ckpt, clip_len=8, **fast)
 
 
+def test_an_ordered_head_warm_starts_from_a_max_pooled_model_and_keeps_what_it_learnt(trained, data, tmp_path):
+    """``--pool ordered --init``: the head of one pooled vector is spread over the clip's stretches in
+    order (its first scores are the old head on their mean), the run keeps the source's accuracy where a
+    cold ordered run is near chance, the checkpoint loads as an ordered model; other kwargs still refused."""
+    ckpt, _ = trained
+    pooled, _ = load_classifier(ckpt)
+    ordered = make_video_classifier("compact", pool="ordered").eval()
+    assert ordered.load_warm_start(pooled.state_dict()) == "spread over 4 ordered segments"
+    assert ordered.head.in_features == 4 * pooled.head.in_features
+    x = torch.randn(3, 3, 16, 64, 64)
+    with torch.no_grad():
+        stretches = ordered.pool(ordered.features(x)).flatten(2)  # (B, C, 4): max over space, time kept
+        assert stretches.shape[2] == 4
+        expected = pooled.head(stretches.mean(2))
+        assert torch.allclose(ordered(x), expected, atol=1e-4)
+        assert not torch.allclose(ordered(x), pooled(x), atol=1e-2)  # a different model, not a copy
+    fast = dict(FAST, batch_size=4, cache_dir=ckpt.parent / "cache", tensorboard=False, lr=1e-9)
+    cold = train_classifier(data, "compact", tmp_path / "cold.pt", epochs=1, arch_kwargs={"pool": "ordered"}, **fast)
+    rc = cli.main(["classifier", "train", "--data", str(data), "--out", str(tmp_path / "ordered.pt"), "--epochs", "1",
+                   "--pool", "ordered", "--init", str(ckpt), "--batch-size", "4", "--lr", "1e-9", "--threads", "1",
+                   "--no-tensorboard", "--cache-dir", str(ckpt.parent / "cache"), "--json"])
+    assert rc == 0
+    warm = torch.load(tmp_path / "ordered.pt", weights_only=True)
+    assert warm["arch_kwargs"] == {"pool": "ordered"} and warm["config"]["init_head"].startswith("spread")
+    assert warm["history"][-1]["val_top1"] >= 0.9 > cold["val_top1"] + 0.2
+    model, _ = load_classifier(tmp_path / "ordered.pt")
+    assert model.segments == 4 and model.head.in_features == 4 * 8 * 24
+    with pytest.raises(CheckpointMismatchError, match="arch_kwargs"):  # the pooling may change, the width not
+        train_classifier(data, "compact", tmp_path / "wide.pt", epochs=1, init_from=ckpt,
+                         arch_kwargs={"pool": "ordered", "width": 16}, **fast)
+    with pytest.raises(SystemExit, match="--pool"):
+        cli.main(["classifier", "train", "--data", str(data), "--out", str(tmp_path / "x.pt"), "--arch", "model3d",
+                  "--pool", "ordered"])
+
+
 def test_resumed_run_equals_uninterrupted_run(data, tmp_path):
     small = dict(FAST, clip_len=4, size=32, tensorboard=False)
     straight = tmp_path / "straight.pt"

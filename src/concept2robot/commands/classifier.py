@@ -24,6 +24,15 @@ def _arch_choices() -> list[str]:
     return sorted(ARCHS)
 
 
+def _arch_kwargs(args: argparse.Namespace) -> dict:
+    """--pool -> the model's keyword arguments (the default, a global max, is left out, as the builtin has it)."""
+    if args.pool is None or args.pool == "max":
+        return {}
+    if args.arch != "compact":
+        raise SystemExit(f"--pool is an option of --arch compact, not of {args.arch!r}")
+    return {"pool": args.pool}
+
+
 def _train(args: argparse.Namespace) -> int:
     from concept2robot.rewards.training import train_classifier
 
@@ -50,6 +59,7 @@ def _train(args: argparse.Namespace) -> int:
         background_weight=args.background_weight,
         init_from=args.init,
         plateau_patience=args.plateau_patience,
+        arch_kwargs=_arch_kwargs(args),
     )
     if args.json:
         print(json.dumps(_jsonable(summary)))
@@ -113,6 +123,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     tr = sub.add_parser("train", parents=[common], help="train a classifier (resumes from --out if it exists)")
     tr.add_argument("--arch", default="compact", choices=_arch_choices())
     tr.add_argument("--out", required=True, help="checkpoint path (rewritten every epoch)")
+    tr.add_argument("--pool", choices=("max", "avg", "ordered"), default=None,
+                    help="compact model's pooling over its features: max (default) over time and space, avg, or "
+                         "ordered: max over space in 4 stretches of the clip kept in order, so the head sees what "
+                         "happens last (with --init from a max-pooled model its head is spread over the stretches)")
     tr.add_argument("--epochs", type=int, default=10)
     tr.add_argument("--lr", type=float, default=None, help="default 1e-3 (adam) / 0.01 (sgd)")
     tr.add_argument("--optimizer", choices=("adam", "sgd"), default="adam")

@@ -68,27 +68,63 @@ class CompactVideoCNN(nn.Module):
     static table scene, and averaging dilutes its motion response. On the synthetic moving-square
     set, max pooling reached 100% validation accuracy in 5-10 epochs where average pooling needed
     ~30 and often stalled ("avg" is kept for comparison).
+
+    ``pool="ordered"`` keeps time: a max over space only, in ``segments`` stretches of the clip kept in
+    order, and the head reads them side by side (the last block then does not halve time, so a 16-frame
+    clip gives 4 stretches of 4 frames). Why: a global max fires the same on "the block lowered onto
+    the box" whether the hand lets go after it or lifts the block away again, so a put and a put never
+    let go score alike (docs/stage1-findings.md, session 44); an ordered head can weigh what happens
+    last. Its weights are the max-pooled model's but the head (:meth:`load_warm_start`).
     """
 
-    def __init__(self, num_classes: int = NUM_CLASSES, width: int = 24, dropout: float = 0.3, pool: str = "max"):
+    POOLS = ("max", "avg", "ordered")
+
+    def __init__(self, num_classes: int = NUM_CLASSES, width: int = 24, dropout: float = 0.3, pool: str = "max",
+                 segments: int = 4):
         super().__init__()
-        if pool not in ("max", "avg"):
-            raise ValueError(f"pool must be 'max' or 'avg', got {pool!r}")
+        if pool not in self.POOLS:
+            raise ValueError(f"pool must be one of {self.POOLS}, got {pool!r}")
+        if not (isinstance(segments, int) and segments >= 1):
+            raise ValueError(f"segments must be an integer >= 1, got {segments!r}")
         w = width
+        last_time_stride = 1 if pool == "ordered" else 2
         self.features = nn.Sequential(
             _conv_bn_relu3d(3, w, (3, 5, 5), (1, 2, 2), (1, 2, 2)),
             _conv_bn_relu3d(w, 2 * w, 3, (2, 2, 2), 1),
             _conv_bn_relu3d(2 * w, 4 * w, 3, (2, 2, 2), 1),
-            _conv_bn_relu3d(4 * w, 8 * w, 3, (2, 2, 2), 1),
+            _conv_bn_relu3d(4 * w, 8 * w, 3, (last_time_stride, 2, 2), 1),
         )
-        self.pool = nn.AdaptiveMaxPool3d(1) if pool == "max" else nn.AdaptiveAvgPool3d(1)
+        self.segments = segments if pool == "ordered" else 1
+        if pool == "ordered":
+            self.pool = nn.AdaptiveMaxPool3d((segments, 1, 1))
+        else:
+            self.pool = nn.AdaptiveMaxPool3d(1) if pool == "max" else nn.AdaptiveAvgPool3d(1)
         self.dropout = nn.Dropout(dropout)
-        self.head = nn.Linear(8 * w, num_classes)
+        self.head = nn.Linear(8 * w * self.segments, num_classes)
         self.num_classes = num_classes
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        x = self.pool(self.features(x)).flatten(1)
+        x = self.pool(self.features(x)).flatten(1)  # ordered: channel-major, (c, segment) -> c * segments + segment
         return self.head(self.dropout(x))
+
+    def load_warm_start(self, state: dict[str, torch.Tensor]) -> str:
+        """Load another compact model's weights, whatever its pooling; returns what was done to the head.
+
+        The conv weights fit any pooling (only the last block's time stride differs). A head of one
+        pooled vector becomes an ordered head that gives each stretch a ``1/segments`` share of it, so
+        the warm start first scores the mean over the stretches of what the global head scored.
+        """
+        state = dict(state)
+        weight = state["head.weight"]
+        if weight.shape[1] == self.head.in_features:
+            self.load_state_dict(state)
+            return "copied"
+        if weight.shape[1] * self.segments != self.head.in_features:
+            raise ValueError(f"head of {weight.shape[1]} features does not fit {self.head.in_features} "
+                             f"({self.segments} segments)")
+        state["head.weight"] = weight.float().repeat_interleave(self.segments, dim=1) / self.segments
+        self.load_state_dict(state)
+        return f"spread over {self.segments} ordered segments"
 
 
 class Model3D(nn.Module):

@@ -403,12 +403,18 @@ def train_classifier(
         torch.set_num_threads(previous_threads)
 
 
+# arch_kwargs a warm start may change: the compact model's pooling (its head is adapted, the rest fits)
+WARM_START_FREE_KWARGS = {"compact": ("pool", "segments")}
+
+
 def _check_fits(path, ck: dict, arch: str, clip: ClipConfig, labels: LabelSet, arch_kwargs: dict, hint: str,
                 any_resolution: bool = False) -> None:
     """Raise :class:`CheckpointMismatchError` unless ``ck``'s weights fit the model being trained.
 
     ``any_resolution``: the clips' pixel size (``size``, ``short_side``) may differ, for a warm start:
-    every classifier here pools its features adaptively, so its weights fit any input resolution.
+    every classifier here pools its features adaptively, so its weights fit any input resolution; so
+    may the ``WARM_START_FREE_KWARGS`` (the compact model's pooling, e.g. a max-pooled model into
+    ``pool="ordered"``).
     """
     if ck["arch"] != arch:
         raise CheckpointMismatchError(path, "arch", ck["arch"], arch, hint)
@@ -418,7 +424,12 @@ def _check_fits(path, ck: dict, arch: str, clip: ClipConfig, labels: LabelSet, a
     if theirs != clip:
         raise CheckpointMismatchError(path, "clip config", dict(ck["clip"]), clip.to_dict(), hint)
     _check_labels(path, list(ck["labels"]), labels)
-    if dict(ck.get("arch_kwargs") or {}) != arch_kwargs:
+    theirs_kw, ours_kw = dict(ck.get("arch_kwargs") or {}), dict(arch_kwargs)
+    if any_resolution:
+        for key in WARM_START_FREE_KWARGS.get(arch, ()):
+            theirs_kw.pop(key, None)
+            ours_kw.pop(key, None)
+    if theirs_kw != ours_kw:
         raise CheckpointMismatchError(path, "arch_kwargs", dict(ck.get("arch_kwargs") or {}), arch_kwargs, hint)
 
 
@@ -489,7 +500,10 @@ def _train(
         _check_fits(resolve_checkpoint(init_from), ck, arch, clip, labels, arch_kwargs,
                     "warm-start from a checkpoint trained with the same --arch, clip length and label file",
                     any_resolution=True)
-        model.load_state_dict(ck["model"])  # copies cast an exported float16 checkpoint back to float32
+        if hasattr(model, "load_warm_start"):  # copies cast an exported float16 checkpoint back to float32
+            config["init_head"] = model.load_warm_start(ck["model"])
+        else:
+            model.load_state_dict(ck["model"])
 
     if resume and out_ckpt.exists():
         ck = _read_checkpoint(out_ckpt)

@@ -590,6 +590,49 @@ def test_outlier_exposure_makes_background_clips_no_class(tmp_path):
         train_classifier(root, "compact", tmp_path / "w1.0.pt", epochs=EPOCHS + 1, tensorboard=False, **FAST)
 
 
+def test_near_misses_are_denied_the_task_they_spoil(trained, data, tmp_path):
+    """``near_miss_weight``: a near miss (its clip id names the task it spoils) pays -log(1 - p) of that
+    task. Four clips of class 93 filed as near misses of 93: with the weight the fine-tuned classifier
+    pays them far less than outlier exposure alone does; a split without near misses is refused."""
+    import shutil
+
+    from concept2robot.demos.generate import ID_STRIDE, NEAR_MISS_BASE
+
+    ckpt, _ = trained
+    root = tmp_path / "data"
+    shutil.copytree(data, root)
+    labels = load_labels()
+    spoilt = [e["id"] for e in json.loads((root / "validation.json").read_text())
+              if labels.id_of(e["template"]) == 93][:4]
+    entries = []
+    for k, vid in enumerate(spoilt):
+        new_id = str((NEAR_MISS_BASE + 93) * ID_STRIDE + k)
+        shutil.copy(root / "videos" / f"{vid}.webm", root / "videos" / f"{new_id}.webm")
+        entries.append({"id": new_id})
+    (root / "background.json").write_text(json.dumps(entries))
+    clips = torch.stack([SthSthDataset(root, "background", clip_len=16, size=64)[i][0] for i in range(4)])
+    paid = {}
+    for weight in (0.0, 2.0):
+        out = tmp_path / f"nm{weight}.pt"
+        train_classifier(root, "compact", out, epochs=2, tensorboard=False, background_weight=0.5, init_from=ckpt,
+                         near_miss_weight=weight, **dict(FAST, batch_size=4))
+        model, _ = load_classifier(out)
+        with torch.no_grad():
+            paid[weight] = float(torch.softmax(model(clips.float()), 1)[:, 93].mean())
+    assert torch.load(tmp_path / "nm2.0.pt", weights_only=False)["config"]["near_miss_clips"] == 4
+    assert paid[2.0] < 0.5 * paid[0.0], paid
+    with pytest.raises(ValueError, match="background_weight"):
+        train_classifier(root, "compact", tmp_path / "x.pt", epochs=1, near_miss_weight=1.0, **FAST)
+    plain = tmp_path / "plain"
+    write_synthetic_sthsth(plain, class_ids=(93,), train_per_class=2, val_per_class=1, frames=16, background=2)
+    with pytest.raises(ValueError, match="no near misses"):
+        train_classifier(plain, "compact", tmp_path / "y.pt", epochs=1, background_weight=0.5, near_miss_weight=1.0,
+                         **FAST)
+    with pytest.raises(CheckpointMismatchError, match="near_miss_weight"):
+        train_classifier(root, "compact", tmp_path / "nm2.0.pt", epochs=3, tensorboard=False, background_weight=0.5,
+                         **FAST)
+
+
 def _fine_tuned_on_a_marked_copy(data, init, out, style_file: str, style: dict):
     """One epoch from ``init`` on a copy of ``data`` whose ``style_file`` says how its clips were made."""
     import shutil

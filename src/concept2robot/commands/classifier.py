@@ -60,6 +60,7 @@ def _train(args: argparse.Namespace) -> int:
         init_from=args.init,
         plateau_patience=args.plateau_patience,
         arch_kwargs=_arch_kwargs(args),
+        near_miss_weight=args.near_miss_weight,
     )
     if args.json:
         print(json.dumps(_jsonable(summary)))
@@ -139,6 +140,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     tr.add_argument("--background-weight", type=float, default=0.0,
                     help="outlier exposure: weight of a loss pulling the classifier's output on the data set's "
                          "'background' clips (`c2r demos generate --background-per-task`) to uniform")
+    tr.add_argument("--near-miss-weight", type=float, default=0.0, metavar="W",
+                    help="each near miss of the background split (with --background-weight) also pays W x -log(1 - p) "
+                         "of the task it spoils, so the reward denies that task its own spoilt motion (e.g. 1.0)")
     tr.add_argument("--init", default=None, metavar="CKPT",
                     help='warm-start from this checkpoint\'s weights (or "builtin"): same arch and clip, fresh optimiser')
     tr.add_argument("--plateau-patience", type=int, default=2, metavar="EPOCHS",

@@ -32,8 +32,9 @@ import torch.nn.functional as F
 from torch import nn
 
 from concept2robot.demos.sthsth import ClipConfig, LabelSet, SthSthDataset, collate_clips, find_split_file
-from concept2robot.demos.generate import ACTOR_HIDDEN, ACTOR_SHOWN, dataset_actor, dataset_camera
+from concept2robot.demos.generate import ACTOR_HIDDEN, ACTOR_SHOWN, ID_STRIDE, clip_kind, dataset_actor, dataset_camera
 from concept2robot.rewards.classifiers import ARCHS, default_clip, is_image_arch, make_classifier
+from concept2robot.rewards.robot_negatives import negative_class_loss
 from concept2robot.sim.record import MAIN_VIEW
 
 __all__ = [
@@ -313,6 +314,26 @@ def _run_eval(model: nn.Module, loader, device) -> dict:
     return {"loss": losses / n, "top1": top1 / n, "top5": top5 / n, "clips": n, "true": trues, "pred": preds}
 
 
+class _NearMissTargets(torch.utils.data.Dataset):
+    """The background split, each clip's target the task it spoils if it is a near miss (its clip id
+    says, ``demos.generate.clip_kind``), else -1; clips of other ids (a real data set's) are -1."""
+
+    def __init__(self, ds: SthSthDataset):
+        self.ds = ds
+        self.targets = []
+        for vid, _, _ in ds.samples:
+            kind, task = clip_kind(int(vid) // ID_STRIDE) if str(vid).isdigit() else ("other", -1)
+            self.targets.append(task if kind == "near_miss" else -1)
+        self.near_misses = sum(t >= 0 for t in self.targets)
+
+    def __len__(self) -> int:
+        return len(self.ds)
+
+    def __getitem__(self, i: int):
+        item = self.ds[i]
+        return None if item is None else (item[0], self.targets[i])
+
+
 def _cycle(loader):
     """Batches of ``loader`` for ever (reshuffled each pass); skipped (None) batches are dropped."""
     while True:
@@ -370,6 +391,7 @@ def train_classifier(
     background_weight: float = 0.0,
     init_from: str | os.PathLike | None = None,
     plateau_patience: int = 2,
+    near_miss_weight: float = 0.0,
 ) -> dict:
     """Train a classifier on a Sth-Sth-layout data set; returns a summary (history, final metrics, paths).
 
@@ -388,6 +410,12 @@ def train_classifier(
     ``init_from`` warm-starts a new run from another checkpoint's weights (same arch, clip and label
     set; a fresh optimiser, epochs counted from 0), e.g. to add classes to a trained classifier in a
     fraction of the steps; a run resumed from ``out_ckpt`` ignores it (its weights already hold it).
+    ``near_miss_weight`` > 0 (with ``background_weight``): each near miss of the background split (a
+    task's own motion spoilt, ``c2r demos generate --near-miss-per-task``; its clip id names the task)
+    also pays ``near_miss_weight`` x -log(1 - p) of the task it spoils. Why: outlier exposure pulls
+    a near miss towards all 174 classes at once, so its own class, the one a reward must deny it,
+    hardly moves (a hold-on put was paid as much as a put after 144 hold-on near misses: the
+    builtin 0.92 against 0.88 on fresh hand clips, ``benchmarks/hold_probe.py``).
     ``plateau_patience``: epochs without a lower validation loss before the learning rate halves. A
     small data set with a few validation clips a class needs more (its validation loss is noisy,
     and at 2 the rate was gone within 15 epochs while the training accuracy was still 0.15).
@@ -436,7 +464,7 @@ def _check_fits(path, ck: dict, arch: str, clip: ClipConfig, labels: LabelSet, a
 def _train(
     data_dir, arch, out_ckpt, epochs, batch_size, lr, seed, device, optimizer, weight_decay, momentum, clip_len, size,
     short_side, num_workers, cache_dir, classes, video_dir, val_split, log_dir, tensorboard, progress, resume,
-    arch_kwargs, label_smoothing, background_weight, init_from, plateau_patience,
+    arch_kwargs, label_smoothing, background_weight, init_from, plateau_patience, near_miss_weight,
 ) -> dict:
     from tqdm.auto import tqdm
 
@@ -473,12 +501,23 @@ def _train(
         if not _split_exists(data_dir, "background"):
             raise ValueError(f"background_weight > 0 needs a 'background' split in {data_dir}: generate one with "
                              "`c2r demos generate --background-per-task N`")
-        background_ds = SthSthDataset(data_dir, "background", train_augment=True, labels=labels, **ds_kw)
+        background_ds = _NearMissTargets(SthSthDataset(data_dir, "background", train_augment=True, labels=labels, **ds_kw))
         if len(background_ds) == 0:
             raise ValueError(f"the 'background' split of {data_dir} has no videos")
 
+    if near_miss_weight:
+        if not (near_miss_weight > 0 and math.isfinite(near_miss_weight)):
+            raise ValueError(f"near_miss_weight must be a finite number >= 0, got {near_miss_weight}")
+        if background_ds is None:
+            raise ValueError("near_miss_weight > 0 reads the near misses of the 'background' split: give "
+                             "background_weight > 0 too (--background-weight)")
+        if background_ds.near_misses == 0:
+            raise ValueError(f"near_miss_weight > 0, but the 'background' split of {data_dir} holds no near misses: "
+                             "generate them with `c2r demos generate --near-miss-per-task N`")
     config = {
         "background_weight": float(background_weight),
+        "near_miss_weight": float(near_miss_weight),
+        "near_miss_clips": background_ds.near_misses if background_ds is not None else 0,
         "background_clips": len(background_ds) if background_ds is not None else 0,
         "data_dir": str(data_dir), "epochs": int(epochs), "batch_size": int(batch_size), "lr": lr, "seed": int(seed),
         "optimizer": optimizer, "weight_decay": weight_decay, "momentum": momentum, "classes": train_ds.classes,
@@ -516,6 +555,9 @@ def _train(
         if ck.get("config", {}).get("actor", ACTOR_SHOWN) != config["actor"]:
             raise CheckpointMismatchError(out_ckpt, "actor", ck["config"].get("actor", ACTOR_SHOWN), config["actor"],
                                           "its data set shows the demonstrator differently; choose another --out")
+        if float(ck.get("config", {}).get("near_miss_weight", 0.0)) != float(near_miss_weight):
+            raise CheckpointMismatchError(out_ckpt, "near_miss_weight", ck.get("config", {}).get("near_miss_weight", 0.0),
+                                          near_miss_weight, "choose another --out")
         if float(ck.get("config", {}).get("background_weight", 0.0)) != float(background_weight):
             raise CheckpointMismatchError(out_ckpt, "background_weight", ck.get("config", {}).get("background_weight", 0.0),
                                           background_weight, "choose another --out")
@@ -556,6 +598,9 @@ def _train(
                 loss = F.cross_entropy(logits, y, label_smoothing=label_smoothing)
                 if bg is not None:
                     loss = loss + background_weight * -F.log_softmax(bg_logits, dim=1).mean(1).mean()
+                    spoilt = bg[1].to(dev) >= 0  # near misses: the task each one spoils
+                    if near_miss_weight and bool(spoilt.any()):
+                        loss = loss + near_miss_weight * negative_class_loss(bg_logits[spoilt], bg[1].to(dev)[spoilt])
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()

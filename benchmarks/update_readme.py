@@ -619,6 +619,25 @@ def put_section(f: dict) -> list[str]:
     return lines + [""]
 
 
+def hold_section(f: dict) -> list[str]:
+    """hold_probe.json: a put against the same put never let go, on fresh clips of the demonstrator's hand."""
+    commands = sorted({e["command"] for sets in f.values() for e in sets.values()})
+    lines = ["#### A put or a put never let go, on the demonstrator's own clips (`benchmarks/results/hold_probe.json`)", "",
+             "Fresh demonstrations of 104 and 105 and hold-on near misses of the same tasks (the script with the gripper "
+             "never opening, so the block goes back up with the hand; `c2r demos generate --tasks 104 105 --per-task 8 "
+             "--near-miss-per-task 8 --near-miss-raise 0 0 --seed 99`, a seed no classifier trained on), each scored "
+             "with the probability of its task's class (`benchmarks/hold_probe.py`). *AUC*: the chance that a put is "
+             "paid more than a hold on (0.5: the classifier cannot tell them apart). Commands:", ""]
+    lines += [f"    {c}" for c in commands] + [""]
+    lines += ["| classifier | clips | task | put | hold on | AUC |", "|---|---|---|---|---|---|"]
+    for name, sets in f.items():
+        for data, e in sets.items():
+            for task, row in sorted((k, v) for k, v in e.items() if k != "command"):
+                lines.append(f"| {name} | {data} | {task} | {fmt(row['put'], 3)} | {fmt(row['hold_on'], 3)} | "
+                             f"{fmt(row['auc'])} |")
+    return lines + [""]
+
+
 def transform_section(f: dict) -> list[str]:
     """transform_probe.json: a motion cut short, paid under each reward transform."""
     commands = sorted({e["command"] for tasks in f.values() for e in tasks.values()})
@@ -719,6 +738,7 @@ DETAIL_SECTIONS = ("## Stage 1: every run", ("single_task.json", single_section)
                    "## What limits stage 1: the probes", ("limits_probe.json", limits_section),
                    ("replay_probe.json", replay_section),
                    ("depth_probe.json", depth_section), ("put_probe.json", put_section),
+                   ("hold_probe.json", hold_section),
                    ("transform_probe.json", transform_section), ("cem_probe.json", cem_section),
                    ("fooling_probe.json", fooling_section),
                    "## Classifier variants and demonstrations", ("classifier.json", None),

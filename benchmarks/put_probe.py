@@ -11,7 +11,8 @@ reward (several --classifier: their geometric-mean ensemble, which may mix video
 classifiers). A reward that knows the concept pays every success alike; one that knows a single motion pays
 the script alone. ``goal_only``: the limits probe's constant goal-only put (no forces: the block
 lowered straight down behind / in front of the box, the gripper opening on the way), what stage 1's
-goal-only first half can reach. Results go to benchmarks/results/put_probe.json, keyed by classifier tag, task and
+goal-only first half can reach; ``goal_only_hold``: the same with the gripper kept shut (the block set down and
+held, a failure), so the two say whether the reward pays a goal-only release. Results go to benchmarks/results/put_probe.json, keyed by classifier tag, task and
 ``<look>_<variant>``.
 """
 from __future__ import annotations
@@ -97,13 +98,16 @@ def main() -> None:
                                                  scene.opening, spec.probe)
                     records.setdefault(name, []).append(rec)
                     success.setdefault(name, []).append(inst.success(rec, scene))
-                if task in REFERENCE_GOALS:  # what a goal-only action can do: lower the block straight, opening on the way
-                    scene = inst.reset(s)
-                    action = np.zeros(inst.model.action_dim, np.float32)
-                    action[:7] = REFERENCE_GOALS[task]
-                    rec = inst.run(action)
-                    records.setdefault("goal_only", []).append(rec)
-                    success.setdefault("goal_only", []).append(inst.success(rec, scene))
+                if task in REFERENCE_GOALS:  # what a goal-only action can do: lower the block straight, opening on
+                    # the way (goal_only), or the same goal with the gripper kept shut (goal_only_hold, a failure)
+                    for name, opening in (("goal_only", REFERENCE_GOALS[task][6]), ("goal_only_hold", 0.0)):
+                        scene = inst.reset(s)
+                        action = np.zeros(inst.model.action_dim, np.float32)
+                        action[:7] = REFERENCE_GOALS[task]
+                        action[6] = opening
+                        rec = inst.run(action)
+                        records.setdefault(name, []).append(rec)
+                        success.setdefault(name, []).append(inst.success(rec, scene))
             world.close()
             for name, recs in records.items():
                 if hasattr(reward, "score_with_members"):  # an ensemble: also what each member paid

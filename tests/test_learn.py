@@ -689,3 +689,37 @@ def _update_on_a_flat_critic(learner: DDPGCEM, img: np.ndarray, ins: list[str], 
         for p in learner.critic.parameters():
             p.data.zero_()
         learner.update(batch)
+
+
+def test_gripper_switches_cross_the_grasp_threshold_late_and_keep_the_arm(enc):
+    learner = DDPGCEM(_config(explore_gripper=0.5), enc)
+    base = learner._clip(learner.noise(100, 0.3))
+    acts, steps = learner.gripper_switches(base)
+    assert np.all(acts >= LOW) and np.all(acts <= HIGH)
+    T = TM.steps
+    assert steps.min() >= int(0.3 * T) and steps.max() <= int(0.9 * T) and np.ptp(steps) > 0.4 * T
+    lag, lift = [], []
+    for a, b, k in zip(acts, base, steps):
+        p, q = TM.rollout(*TM.split(a)), TM.rollout(*TM.split(b))
+        crossed = np.flatnonzero(np.abs(p[:, 6]) >= 0.5)
+        lag.append(k - crossed[0])
+        # the arm's path is the actor's up to the switch (the lift starts after it)
+        assert np.abs(p[: k + 1, :6] - q[: k + 1, :6]).max() < 1e-3
+        lift.append(p[-1, 2] - q[-1, 2])
+    lag = np.array(lag)
+    # measured: 0-3 steps early (the path flattens late), never after the drawn step
+    assert lag.min() >= 0 and lag.max() <= 5 and np.mean(lag <= 2) > 0.7
+    assert 0.3 < np.mean(acts[:, 6] > 0) < 0.7  # opens or closes
+    assert np.all((np.abs(acts[:, 6]) > 0.5) & (np.abs(acts[:, 6]) < 1.0))
+    lift = np.array(lift)
+    assert lift.min() > -0.005 and 0.04 < np.median(lift) < 0.09  # 0 .. 12 cm of lift after the switch
+    img = np.zeros((1, 24, 32, 3), np.uint8)
+    learner.episodes = learner.config.warmup_episodes
+    explored = np.concatenate([learner.act(img, [I0], explore=True, use_cem=False) for _ in range(60)])
+    switched = np.isclose(np.abs(explored[:, DOF:][:, DOF - 1::DOF]).max(axis=1), 0.0)  # no gripper forces
+    assert 0.3 < switched.mean() < 0.7
+    goal_only = DDPGCEM(_config(explore_gripper=1.0, goal_only=True), enc)
+    g_acts, _ = goal_only.gripper_switches(goal_only._clip(goal_only.noise(10, 0.3)))
+    assert np.all(g_acts[:, DOF:] == 0.0) and np.all(np.abs(g_acts[:, 6]) > 0.5)
+    with pytest.raises(ValueError, match="explore_gripper"):
+        DDPGConfig(explore_gripper=-0.1)

@@ -59,6 +59,9 @@ STAGE1_ACTION_COST = 0.2  # the reference's reward shaping; measured with forces
 
 MOTION_STEP = np.array([0.2, 0.2, 0.12])  # m per axis: the largest step between a random motion's via-points
 MOTION_START, MOTION_END, MOTION_GAP = 0.15, 0.9, 0.15  # when its via-points are reached (episode fractions)
+SWITCH_START, SWITCH_END = 0.3, 0.9  # gripper_switches: when the gripper crosses the grasp threshold
+SWITCH_THRESHOLD, SWITCH_MARGIN = 0.5, 1.005  # the executor's threshold (a change of 0.5), and 0.5 % beyond it
+SWITCH_LIFT, SWITCH_LIFT_STEPS = 0.12, 8  # up to 12 cm of lift over 8 steps after the switch
 
 
 ACTOR_INPUTS = ("own", "critic")
@@ -116,6 +119,12 @@ class DDPGConfig:
     # random key-pose motion (random_motions: 2-4 via-points, maybe a gripper change) instead of actor +
     # noise. Why: a put's motion (carry, lower, let go, lift away) lies 20-30 noise sigmas from a goal-stage
     # policy, where local noise and CEM never reach (benchmarks/limits_probe.py --reference oracle)
+    explore_gripper: float = 0.0  # after warm-up: this fraction of the other exploring episodes keep the
+    # actor's (noisy) arm and replace the gripper channel by a random switch (gripper_switches): a goal
+    # whose spring-damper path crosses the grasp threshold (|change| 0.5) at a random step, and with
+    # forces a lift of the hand after it. Why: a put's release must come late, after the place, which
+    # only a gripper goal in a narrow band (0.515-0.6 for a crossing after 60 % of the episode) gives;
+    # Gaussian noise on the whole action almost never lands in it with the arm at the place (task 104)
     actor_input: str = "own"  # what the actor's heads read: "own", its own encoder (the paper's), or
     # "critic", the critic's task embedding, detached (the actor's loss does not train it). Why: on 7 of the
     # 8 Table I tasks the own encoder's image features end the same on every scene (across-scene spread
@@ -148,6 +157,8 @@ class DDPGConfig:
             raise ValueError("goal_anchor needs actor_input='own': the anchor is a frozen actor with its own encoder")
         if not 0.0 <= self.explore_motions <= 1.0:
             raise ValueError(f"explore_motions is a fraction of episodes in [0, 1], got {self.explore_motions}")
+        if not 0.0 <= self.explore_gripper <= 1.0:
+            raise ValueError(f"explore_gripper is a fraction of episodes in [0, 1], got {self.explore_gripper}")
         if not 0 <= self.noise_sigma_end <= self.noise_sigma_start:
             raise ValueError("need 0 <= noise_sigma_end <= noise_sigma_start")
         if self.cem_pick not in ("best", "mean"):
@@ -358,6 +369,41 @@ class DDPGCEM:
             actions[i] = self._clip(self.trajectory.join(goal, forces))
         return actions, paths
 
+    def gripper_switches(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of ``actions`` (n, A) whose gripper channel switches once, and the step of each switch.
+
+        The gripper's goal is set so that its path (no gripper forces) crosses a change of +-0.5, the
+        executor's grasp threshold (a closed hand lets go at 0.5, an open one grasps below it), at a step
+        drawn uniformly from SWITCH_START .. SWITCH_END of the episode (or a few steps before it, where the
+        path is flat); the sign is random. With
+        forces, the hand also rises by 0 .. SWITCH_LIFT m in the SWITCH_LIFT_STEPS after the switch (a put
+        lets go, then lifts away; a pick grasps, then lifts), fitted by TrajectoryModel.forces_for_path and
+        added to the arm's forces (the model is linear), then clipped. Arm goal and rotation are kept.
+        """
+        T = self.trajectory.steps
+        unit = self.trajectory.rollout(np.eye(DOF)[DOF - 1])[:, DOF - 1]  # gripper path for a goal of 1
+        out = np.array(actions, dtype=np.float64, copy=True)
+        n = len(out)
+        steps = self.rng.integers(int(SWITCH_START * T), int(SWITCH_END * T) + 1, n)
+        signs = self.rng.choice([-1.0, 1.0], n)
+        # the smallest goal whose path reaches 0.5 at that step (unit rises monotonically)
+        goals = signs * np.minimum(SWITCH_THRESHOLD * SWITCH_MARGIN / unit[steps], self.high[DOF - 1])
+        out[:, DOF - 1] = goals
+        if not self.config.goal_only:
+            forces = out[:, DOF:].reshape(n, T, DOF)
+            forces[:, :, DOF - 1] = 0.0
+            for i in range(n):
+                k0 = min(int(steps[i]) + 1, T - 1)
+                k1 = min(k0 + SWITCH_LIFT_STEPS, T)
+                u = np.clip((np.arange(T) - k0 + 1) / max(1, k1 - k0), 0.0, 1.0)
+                lift = np.zeros((T, DOF))
+                lift[:, 2] = self.rng.uniform(0.0, SWITCH_LIFT) * (10 * u**3 - 15 * u**4 + 6 * u**5)
+                goal, extra = self.trajectory.forces_for_path(lift)
+                out[i, 2] += goal[2]
+                forces[i] += extra
+            out[:, DOF:] = forces.reshape(n, -1)
+        return self._clip(out), steps
+
     @torch.no_grad()
     def act(
         self,
@@ -369,7 +415,8 @@ class DDPGCEM:
         """Actions (B, 7 + 7T) float32 within bounds for B contexts (images uint8 (B, H, W, 3)).
 
         ``explore``: warm-up random actions while in warm-up, else actor (+CEM) + scheduled Gaussian noise,
-        or for a fraction ``explore_motions`` of them (with forces) a random key-pose motion; counts B episodes. ``explore=False``: deterministic actor (+CEM) action for evaluation.
+        or for a fraction ``explore_motions`` of them (with forces) a random key-pose motion, and for a
+        fraction ``explore_gripper`` of the rest a random gripper switch (gripper_switches); counts B episodes. ``explore=False``: deterministic actor (+CEM) action for evaluation.
         ``use_cem`` defaults to ``config.use_cem``.
         """
         img = self._images(images)
@@ -389,10 +436,15 @@ class DDPGCEM:
         if explore:
             a = a + self.noise(B, self.noise_sigma())
             self.episodes += B
+            moved = np.zeros(B, bool)
             if self.config.explore_motions and not self.config.goal_only:
-                pick = self.rng.random(B) < self.config.explore_motions
+                moved = self.rng.random(B) < self.config.explore_motions
+                if moved.any():
+                    a[moved] = self.random_motions(int(moved.sum()))[0]
+            if self.config.explore_gripper:
+                pick = ~moved & (self.rng.random(B) < self.config.explore_gripper)
                 if pick.any():
-                    a[pick] = self.random_motions(int(pick.sum()))[0]
+                    a[pick] = self.gripper_switches(self._clip(a[pick]))[0]
         return self._clip(a)
 
     def actor_embedding(self, img: torch.Tensor, tf: TokenFeatures, critic_embedding: torch.Tensor | None = None) -> torch.Tensor:

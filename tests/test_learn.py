@@ -707,8 +707,8 @@ def test_gripper_switches_cross_the_grasp_threshold_late_and_keep_the_arm(enc):
         assert np.abs(p[: k + 1, :6] - q[: k + 1, :6]).max() < 1e-3
         lift.append(p[-1, 2] - q[-1, 2])
     lag = np.array(lag)
-    # measured: 0-3 steps early (the path flattens late), never after the drawn step
-    assert lag.min() >= 0 and lag.max() <= 5 and np.mean(lag <= 2) > 0.7
+    # measured: at the drawn step or one early (the path flattens late), never after it
+    assert lag.min() >= 0 and lag.max() <= 2 and np.mean(lag == 0) > 0.6
     assert 0.3 < np.mean(acts[:, 6] > 0) < 0.7  # opens or closes
     assert np.all((np.abs(acts[:, 6]) > 0.5) & (np.abs(acts[:, 6]) < 1.0))
     lift = np.array(lift)

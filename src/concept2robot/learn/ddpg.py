@@ -123,7 +123,7 @@ class DDPGConfig:
     # actor's (noisy) arm and replace the gripper channel by a random switch (gripper_switches): a goal
     # whose spring-damper path crosses the grasp threshold (|change| 0.5) at a random step, and with
     # forces a lift of the hand after it. Why: a put's release must come late, after the place, which
-    # only a gripper goal in a narrow band (0.515-0.6 for a crossing after 60 % of the episode) gives;
+    # only a gripper goal in a narrow band (0.511-0.567 for a crossing after 60 % of it) gives;
     # Gaussian noise on the whole action almost never lands in it with the arm at the place (task 104)
     actor_input: str = "own"  # what the actor's heads read: "own", its own encoder (the paper's), or
     # "critic", the critic's task embedding, detached (the actor's loss does not train it). Why: on 7 of the
@@ -374,7 +374,7 @@ class DDPGCEM:
 
         The gripper's goal is set so that its path (no gripper forces) crosses a change of +-0.5, the
         executor's grasp threshold (a closed hand lets go at 0.5, an open one grasps below it), at a step
-        drawn uniformly from SWITCH_START .. SWITCH_END of the episode (or a few steps before it, where the
+        drawn uniformly from SWITCH_START .. SWITCH_END of the episode (or a step before it, where the
         path is flat); the sign is random. With
         forces, the hand also rises by 0 .. SWITCH_LIFT m in the SWITCH_LIFT_STEPS after the switch (a put
         lets go, then lifts away; a pick grasps, then lifts), fitted by TrajectoryModel.forces_for_path and

@@ -155,10 +155,9 @@ class DDPGConfig:
             raise ValueError(f"actor_input {self.actor_input!r}: use one of {ACTOR_INPUTS}")
         if self.actor_input == "critic" and self.goal_anchor:
             raise ValueError("goal_anchor needs actor_input='own': the anchor is a frozen actor with its own encoder")
-        if not 0.0 <= self.explore_motions <= 1.0:
-            raise ValueError(f"explore_motions is a fraction of episodes in [0, 1], got {self.explore_motions}")
-        if not 0.0 <= self.explore_gripper <= 1.0:
-            raise ValueError(f"explore_gripper is a fraction of episodes in [0, 1], got {self.explore_gripper}")
+        for name in ("explore_motions", "explore_gripper"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} is a fraction of episodes in [0, 1], got {getattr(self, name)}")
         if not 0 <= self.noise_sigma_end <= self.noise_sigma_start:
             raise ValueError("need 0 <= noise_sigma_end <= noise_sigma_start")
         if self.cem_pick not in ("best", "mean"):
@@ -380,6 +379,8 @@ class DDPGCEM:
         lets go, then lifts away; a pick grasps, then lifts), fitted by TrajectoryModel.forces_for_path and
         added to the arm's forces (the model is linear), then clipped. Arm goal and rotation are kept.
         """
+        from concept2robot.tasks.spec import min_jerk
+
         T = self.trajectory.steps
         unit = self.trajectory.rollout(np.eye(DOF)[DOF - 1])[:, DOF - 1]  # gripper path for a goal of 1
         out = np.array(actions, dtype=np.float64, copy=True)
@@ -397,7 +398,7 @@ class DDPGCEM:
                 k1 = min(k0 + SWITCH_LIFT_STEPS, T)
                 u = np.clip((np.arange(T) - k0 + 1) / max(1, k1 - k0), 0.0, 1.0)
                 lift = np.zeros((T, DOF))
-                lift[:, 2] = self.rng.uniform(0.0, SWITCH_LIFT) * (10 * u**3 - 15 * u**4 + 6 * u**5)
+                lift[:, 2] = self.rng.uniform(0.0, SWITCH_LIFT) * min_jerk(u)
                 goal, extra = self.trajectory.forces_for_path(lift)
                 out[i, 2] += goal[2]
                 forces[i] += extra

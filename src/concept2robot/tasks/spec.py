@@ -150,7 +150,7 @@ class TaskSpec:
         return tuple(o.name for o in self.objects)
 
 
-def _min_jerk(s: np.ndarray) -> np.ndarray:
+def min_jerk(s: np.ndarray) -> np.ndarray:
     return 10 * s**3 - 15 * s**4 + 6 * s**5
 
 
@@ -167,7 +167,7 @@ def script_path(keys: list[KeyPose], start_pos: np.ndarray, start_opening: float
         if seg == len(times) - 1:
             p, g, r = poses[-1], grips[-1], rots[-1]
         else:
-            s = _min_jerk(np.array((t - times[seg]) / (times[seg + 1] - times[seg])))
+            s = min_jerk(np.array((t - times[seg]) / (times[seg + 1] - times[seg])))
             p = poses[seg] + s * (poses[seg + 1] - poses[seg])
             g = grips[seg] + s * (grips[seg + 1] - grips[seg])
             r = rots[seg] + s * (rots[seg + 1] - rots[seg])

@@ -723,3 +723,47 @@ def test_gripper_switches_cross_the_grasp_threshold_late_and_keep_the_arm(enc):
     assert np.all(g_acts[:, DOF:] == 0.0) and np.all(np.abs(g_acts[:, 6]) > 0.5)
     with pytest.raises(ValueError, match="explore_gripper"):
         DDPGConfig(explore_gripper=-0.1)
+
+
+def test_workspace_cost_prices_only_the_plan_outside_the_box_and_cem_and_the_actor_pull_it_back(enc):
+    """workspace_violation follows the trajectory model's own rollout: 0 for a plan inside the box, the
+    mean depth beyond its faces (over the half range) otherwise; with a flat critic CEM and actor steps
+    bring a plan that dives under the floor back above it; the box is checkpointed."""
+    learner = DDPGCEM(_config(warmup_episodes=0, workspace_cost=1.0, actor_preact_penalty=0.0,
+                              actor_imitation=0.0, actor_lr=1e-3, actor_update_every=1), enc)
+    with pytest.raises(ValueError, match="workspace_cost"):
+        _config(workspace_cost=-0.5)
+    box = np.array([[-0.3, -0.3, -0.1], [0.3, 0.3, 0.4]])
+    rng = np.random.default_rng(1)
+    acts = learner._clip(learner.noise(6, 0.4)).astype(np.float64)
+    acts[0, :3], acts[0, DOF:] = [0.1, -0.1, 0.05], 0.0  # a short straight move: inside the box
+    acts[1, :3], acts[1, DOF:] = [0.0, 0.0, -0.4], 0.0  # straight down, 30 cm under the floor at the end
+    paths = np.stack([TM.rollout(*TM.split(a))[:, :3] for a in acts])
+    expected = ((np.maximum(box[0] - paths, 0) + np.maximum(paths - box[1], 0)) / 0.5).sum(-1).mean(-1)
+    t = torch.as_tensor(acts, dtype=torch.float32)
+    assert learner.workspace_violation(t).numpy() == pytest.approx(np.zeros(6))  # no box yet: no cost
+    learner.set_workspace(box)
+    got = learner.workspace_violation(t).numpy()
+    assert got == pytest.approx(expected, abs=1e-5)
+    assert got[0] == 0.0 and got[1] > 0.3
+    assert learner.penalty(t).numpy() == pytest.approx(got, abs=1e-5)  # no other cost configured
+    restored = DDPGCEM(_config(workspace_cost=1.0), enc)
+    restored.load_state_dict(learner.state_dict())
+    assert np.allclose(restored.workspace, box)
+    for p in learner.critic.parameters():
+        p.data.zero_()
+    img = rng.integers(0, 256, (2, 24, 32, 3), dtype=np.uint8)
+    best, obj = learner.cem(img, [I0, I1], acts[[1, 1]])
+    assert np.all(obj > -got[1] + 0.05) and np.all(best[:, 2] > acts[1, 2] + 0.05)  # CEM rose towards the floor
+
+    def depth() -> float:
+        a = learner.act(img, [I0, I1], explore=False, use_cem=False)
+        return float(learner.workspace_violation(torch.as_tensor(a)).mean())
+
+    # an actor that dives: bias its goal-z output down, then let the cost alone drive it
+    with torch.no_grad():
+        learner.actor.goal_head[-1].bias[2] -= 3.0
+    before = depth()
+    assert before > 0.05
+    _update_on_a_flat_critic(learner, img, [I0, I1], 30)
+    assert depth() < 0.5 * before

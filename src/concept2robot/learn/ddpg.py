@@ -100,6 +100,12 @@ class DDPGConfig:
     # action_cost it leaves the motion's length free. 0 here (the plain learner, and what configs saved
     # before the field existed ran with); stage 1 (SingleTaskConfig, `c2r train single`) uses
     # STAGE1_GRIPPER_COST. It costs the tasks that must let go (105: 0.40 -> 0.00 on seed 0).
+    workspace_cost: float = 0.0  # the actor and CEM also pay workspace_cost x the mean over the steps of
+    # how far the planned path of the grasp point lies outside the executor's workspace box (summed over x,
+    # y, z, relative to their half range; set_workspace gives the box relative to the start). Why: the
+    # executor clips such a plan, so it acts like one on the box's face, and without the action cost the
+    # goal runs to the bounds (104: 35 cm under the table, where a lift after a release cannot be seen).
+    # Unlike action_cost it prices nothing the robot can execute (the put). 0: off.
     goal_anchor: float = 0.0  # forces stage: the actor and CEM also pay goal_anchor x the mean squared
     # distance (relative to the half range) of the goal from the goal stage's final actor's goal for the
     # same scene (set_goal_anchor). The reference pulls the goal towards the stage-1 goal the same way
@@ -162,7 +168,7 @@ class DDPGConfig:
             raise ValueError("need 0 <= noise_sigma_end <= noise_sigma_start")
         if self.cem_pick not in ("best", "mean"):
             raise ValueError(f"cem_pick must be 'best' or 'mean', got {self.cem_pick!r}")
-        for name in ("action_cost", "gripper_cost", "goal_anchor"):
+        for name in ("action_cost", "gripper_cost", "workspace_cost", "goal_anchor"):
             value = getattr(self, name)
             if not (value >= 0 and np.isfinite(value)):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value}")
@@ -258,6 +264,14 @@ class DDPGCEM:
         self.actor_opt = _adam(self.actor, cfg.actor_lr, cfg.weight_decay)
         self.critic_opt = _adam(self.critic, cfg.critic_lr, cfg.weight_decay)
         self.goal_anchor_actor: Actor | None = None  # the goal stage's final actor (set_goal_anchor)
+        self.workspace: np.ndarray | None = None  # (2, 3) box of the grasp point relative to the start
+        self.set_workspace(None)
+        # the path is linear in the action: y_t = from_goal[t] g + sum_s from_forces[t, s] f_s, per dimension
+        unit = self.trajectory.rollout(np.ones(DOF))[:, 0]
+        pulses = np.stack([self.trajectory.rollout(np.zeros(DOF), np.eye(cfg.steps)[:, s, None] * np.ones(DOF))[:, 0]
+                           for s in range(cfg.steps)], axis=1)
+        self._path_from_goal = torch.as_tensor(unit, dtype=torch.float32, device=self.device)
+        self._path_from_forces = torch.as_tensor(pulses, dtype=torch.float32, device=self.device)
         self.rng = np.random.default_rng(cfg.seed)
         self.episodes = 0  # exploring episodes acted so far (drives warm-up and noise)
         self.critic_steps = 0
@@ -295,6 +309,32 @@ class DDPGCEM:
             p.requires_grad_(False)
         self.goal_anchor_actor = anchor
 
+    def set_workspace(self, box: np.ndarray | None) -> None:
+        """The executor's workspace box (2, 3: low, high, m) relative to the start grasp point, for
+        ``config.workspace_cost``; kept in checkpoints. None: no box (the cost is then 0)."""
+        self.workspace = None if box is None else np.asarray(box, np.float64).reshape(2, 3)
+        self._workspace_t = None if box is None else torch.as_tensor(self.workspace, dtype=torch.float32,
+                                                                     device=self.device)
+
+    def planned_positions(self, actions: torch.Tensor) -> torch.Tensor:
+        """The trajectory model's planned grasp-point path (..., T, 3) relative to the start, for actions (..., A)."""
+        T = self.trajectory.steps
+        path = actions[..., None, :3] * self._path_from_goal[:, None]
+        if not self.config.goal_only:
+            forces = actions[..., DOF:].reshape(*actions.shape[:-1], T, DOF)[..., :3]
+            path = path + torch.einsum("ts,...sd->...td", self._path_from_forces, forces)
+        return path
+
+    def workspace_violation(self, actions: torch.Tensor) -> torch.Tensor:
+        """Mean over the steps of how far the planned path lies outside the workspace box, summed over
+        x, y, z relative to their half range (0 inside it). Actions (..., A) -> (...)."""
+        if self.workspace is None:
+            return torch.zeros(actions.shape[:-1], device=actions.device)
+        path = self.planned_positions(actions)
+        low, high = self._workspace_t[0], self._workspace_t[1]
+        out = torch.relu(low - path) + torch.relu(path - high)
+        return (out / self._half_range_t[:3]).sum(-1).mean(-1)
+
     def anchor_goals(self, images: torch.Tensor, tokens: TokenFeatures) -> torch.Tensor | None:
         """The anchor actor's goals (B, 7) for these contexts, or None when there is no anchor."""
         if self.goal_anchor_actor is None or not self.config.goal_anchor:
@@ -303,9 +343,11 @@ class DDPGCEM:
             return self.goal_anchor_actor(images, tokens)[:, :DOF].float()
 
     def penalty(self, actions: torch.Tensor, anchor: torch.Tensor | None = None) -> torch.Tensor | float:
-        """What the actor and CEM subtract from Q: the action cost, plus ``goal_anchor`` x the mean
+        """What the actor and CEM subtract from Q: the action cost, the workspace cost, plus ``goal_anchor`` x the mean
         squared relative distance of the goal from ``anchor`` (B, 7). Actions (B, A) or (B, M, A)."""
         out: torch.Tensor | float = self.action_cost(actions) if self.config.has_action_cost else 0.0
+        if self.config.workspace_cost and self.workspace is not None:
+            out = out + self.config.workspace_cost * self.workspace_violation(actions)
         if anchor is not None:
             target = anchor if actions.dim() == 2 else anchor[:, None, :]
             rel = (actions[..., :DOF] - target) / self._half_range_t[:DOF]
@@ -586,6 +628,7 @@ class DDPGCEM:
             "numpy_rng": self.rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
             **({"goal_anchor_actor": self.goal_anchor_actor.state_dict()} if self.goal_anchor_actor is not None else {}),
+            **({"workspace": self.workspace.tolist()} if self.workspace is not None else {}),
         }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
@@ -603,6 +646,7 @@ class DDPGCEM:
         torch.set_rng_state(state["torch_rng"])
         if "goal_anchor_actor" in state:
             self.set_goal_anchor(state["goal_anchor_actor"])
+        self.set_workspace(state.get("workspace"))
 
     def load_networks(self, state: Mapping[str, Any]) -> None:
         """Load only actor and critic weights (fresh optimisers, counters, RNG): for a stage switch.

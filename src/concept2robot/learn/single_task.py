@@ -261,6 +261,19 @@ class InitialScenes:
             out.append(self.world.render())
         return np.stack(out)
 
+    def workspace_box(self, seeds: list[int]) -> np.ndarray:
+        """The executor's workspace box (2, 3: low, high, m) relative to the start grasp point, over these
+        scenes' starts (their union, so it prices no plan that one of them could execute): the box of
+        DDPGConfig.workspace_cost. Starts move with the objects' placements, a few cm within a task."""
+        from ..sim.executor import WORKSPACE
+
+        starts = []
+        for s in seeds:
+            self.instance.reset(s)
+            starts.append(self.world.ee_state()[0])
+        starts = np.array(starts)
+        return np.stack([WORKSPACE[:, 0] - starts.max(0), WORKSPACE[:, 1] - starts.min(0)])
+
     def oracle_actions(self, seeds: list[int]) -> np.ndarray:
         """The task's oracle action (goal + forces, within the full action space's bounds) per seed."""
         return np.stack([self.instance.oracle(self.instance.reset(s)) for s in seeds]).astype(np.float32)
@@ -418,6 +431,8 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
     update_rng = np.random.default_rng([cfg.seed, state["episode"], 5])
     tb = SummaryWriter(str(out / "tb"))
     scenes = InitialScenes(cfg.task, cfg.robot_look)
+    workspace = scenes.workspace_box([train_seed(cfg.seed, i) for i in range(32)]) if cfg.ddpg.workspace_cost else None
+    learner.set_workspace(workspace)
     bar = tqdm(total=cfg.episodes, initial=state["episode"], unit="ep", desc=f"task {cfg.task} ({cfg.reward}{', refined' if refiner is not None else ''})",
                disable=not progress)
     clock = {"cpu": time.process_time(), "wall": time.perf_counter(), "workers": 0.0}
@@ -449,6 +464,7 @@ def train_single(cfg: SingleTaskConfig, out: str | os.PathLike, progress: bool =
             if state["stage"] == "goal" and state["episode"] >= switch_at:
                 forces = build_learner(cfg, "forces", language=learner.language)
                 forces.load_networks(learner.state_dict())
+                forces.set_workspace(workspace)
                 if cfg.ddpg.goal_anchor:
                     forces.set_goal_anchor(learner.actor.state_dict())
                 forces.episodes, forces.critic_steps = learner.episodes, learner.critic_steps

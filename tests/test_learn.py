@@ -750,6 +750,15 @@ def test_workspace_cost_prices_only_the_plan_outside_the_box_and_cem_and_the_act
     restored = DDPGCEM(_config(workspace_cost=1.0), enc)
     restored.load_state_dict(learner.state_dict())
     assert np.allclose(restored.workspace, box)
+    # workspace_reach cuts the box to +-reach about the start, with or without a workspace box
+    reach = 0.2
+    cut = np.stack([np.maximum(box[0], -reach), np.minimum(box[1], reach)])
+    for given, priced in ((None, np.array([[-reach] * 3, [reach] * 3])), (box, cut)):
+        near = DDPGCEM(_config(workspace_cost=1.0, workspace_reach=reach), enc)
+        near.set_workspace(given)
+        want = ((np.maximum(priced[0] - paths, 0) + np.maximum(paths - priced[1], 0)) / 0.5).sum(-1).mean(-1)
+        assert near.workspace_violation(t).numpy() == pytest.approx(want, abs=1e-5)
+    assert np.all(want >= expected - 1e-6) and want.sum() > expected.sum() + 0.01  # the cut box prices more
     for p in learner.critic.parameters():
         p.data.zero_()
     img = rng.integers(0, 256, (2, 24, 32, 3), dtype=np.uint8)

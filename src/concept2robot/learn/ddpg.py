@@ -106,6 +106,11 @@ class DDPGConfig:
     # executor clips such a plan, so it acts like one on the box's face, and without the action cost the
     # goal runs to the bounds (104: 35 cm under the table, where a lift after a release cannot be seen).
     # Unlike action_cost it prices nothing the robot can execute (the put). 0: off.
+    workspace_reach: float = 0.0  # m: with workspace_cost, the box is also cut to +-workspace_reach
+    # about the start on each axis (0: the workspace alone). Why: inside the workspace the classifier
+    # still pays a slide run to the bounds (86: 46 cm, lifting the cube 3.4 cm off the table), where
+    # the action cost, which prices every motion by its size, shortened 42's carry below the task's
+    # 10 cm; the Table I tasks' motions are at most ~25 cm per axis.
     goal_anchor: float = 0.0  # forces stage: the actor and CEM also pay goal_anchor x the mean squared
     # distance (relative to the half range) of the goal from the goal stage's final actor's goal for the
     # same scene (set_goal_anchor). The reference pulls the goal towards the stage-1 goal the same way
@@ -168,7 +173,7 @@ class DDPGConfig:
             raise ValueError("need 0 <= noise_sigma_end <= noise_sigma_start")
         if self.cem_pick not in ("best", "mean"):
             raise ValueError(f"cem_pick must be 'best' or 'mean', got {self.cem_pick!r}")
-        for name in ("action_cost", "gripper_cost", "workspace_cost", "goal_anchor"):
+        for name in ("action_cost", "gripper_cost", "workspace_cost", "workspace_reach", "goal_anchor"):
             value = getattr(self, name)
             if not (value >= 0 and np.isfinite(value)):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value}")
@@ -311,10 +316,15 @@ class DDPGCEM:
 
     def set_workspace(self, box: np.ndarray | None) -> None:
         """The executor's workspace box (2, 3: low, high, m) relative to the start grasp point, for
-        ``config.workspace_cost``; kept in checkpoints. None: no box (the cost is then 0)."""
+        ``config.workspace_cost``; kept in checkpoints. The cost's box is it cut to +-``workspace_reach``
+        (when set). None: no workspace box (the cost then prices only the reach, if set)."""
         self.workspace = None if box is None else np.asarray(box, np.float64).reshape(2, 3)
-        self._workspace_t = None if box is None else torch.as_tensor(self.workspace, dtype=torch.float32,
-                                                                     device=self.device)
+        reach = self.config.workspace_reach
+        priced = np.array([[-np.inf] * 3, [np.inf] * 3]) if self.workspace is None else self.workspace.copy()
+        if reach:
+            priced = np.stack([np.maximum(priced[0], -reach), np.minimum(priced[1], reach)])
+        self._workspace_t = (torch.as_tensor(priced, dtype=torch.float32, device=self.device)
+                             if np.isfinite(priced).any() else None)
 
     def planned_positions(self, actions: torch.Tensor) -> torch.Tensor:
         """The trajectory model's planned grasp-point path (..., T, 3) relative to the start, for actions (..., A)."""
@@ -326,9 +336,9 @@ class DDPGCEM:
         return path
 
     def workspace_violation(self, actions: torch.Tensor) -> torch.Tensor:
-        """Mean over the steps of how far the planned path lies outside the workspace box, summed over
-        x, y, z relative to their half range (0 inside it). Actions (..., A) -> (...)."""
-        if self.workspace is None:
+        """Mean over the steps of how far the planned path lies outside the priced box (set_workspace),
+        summed over x, y, z relative to their half range (0 inside it). Actions (..., A) -> (...)."""
+        if self._workspace_t is None:
             return torch.zeros(actions.shape[:-1], device=actions.device)
         path = self.planned_positions(actions)
         low, high = self._workspace_t[0], self._workspace_t[1]
@@ -346,7 +356,7 @@ class DDPGCEM:
         """What the actor and CEM subtract from Q: the action cost, the workspace cost, plus ``goal_anchor`` x the mean
         squared relative distance of the goal from ``anchor`` (B, 7). Actions (B, A) or (B, M, A)."""
         out: torch.Tensor | float = self.action_cost(actions) if self.config.has_action_cost else 0.0
-        if self.config.workspace_cost and self.workspace is not None:
+        if self.config.workspace_cost and self._workspace_t is not None:
             out = out + self.config.workspace_cost * self.workspace_violation(actions)
         if anchor is not None:
             target = anchor if actions.dim() == 2 else anchor[:, None, :]

@@ -162,7 +162,10 @@ HEADLINE_KINDS = ("video", "goal_only", "success")  # rows keyed by the kind alo
 # The video reward under the defaults before session 37 (the front camera's classifier alone, the full force
 # noise), shown beside today's so that the change stays visible (docs/stage1-findings.md, session 37)
 EARLIER_VIDEO_ROW = "video_front"
-HEADLINE_COLUMNS = HEADLINE_KINDS + (EARLIER_VIDEO_ROW,)
+# A measured candidate for the defaults, shown beside them until its row is complete (session 48): the
+# workspace cost with a 30 cm reach instead of the action cost (docs/stage1-findings.md)
+CANDIDATE_VIDEO_ROW = "video_ws30_noacost"
+HEADLINE_COLUMNS = HEADLINE_KINDS + (EARLIER_VIDEO_ROW, CANDIDATE_VIDEO_ROW)
 EARLIER_DEFAULTS = "_acost0"  # suffix of the rows that ran the defaults before the action cost joined them
 
 
@@ -214,9 +217,14 @@ def headline_section(s: dict) -> list[str]:
              "commands in RESULTS.md still spell those defaults out (`--set gripper_cost=0.1 --updates-per-episode 2.0 "
              "--tag cls80_grip_u2`, the rows' names then). "
              f"The last reward column, `{EARLIER_VIDEO_ROW}`, is the video reward under the defaults before session 37 "
-             "(`--classifier builtin --set force_noise_scale=0.2`).", "",
-             f"| task | paper | video | goal_only | success | {EARLIER_VIDEO_ROW} | CPU hours per run (video / goal_only / success / {EARLIER_VIDEO_ROW}) |",
-             "|---|---|---|---|---|---|---|"]
+             "(`--classifier builtin --set force_noise_scale=0.2`). "
+             f"The column `{CANDIDATE_VIDEO_ROW}` is a candidate for the defaults, not yet one (session 48): the video "
+             "reward under today's defaults but for the action cost, which is off, and the workspace cost, which is "
+             "on (`--set action_cost=0 workspace_cost=1.0 workspace_reach=0.3 --tag ws30_noacost`: the actor and CEM "
+             "pay for the planned path outside the executor's workspace box cut to 30 cm about the start, which "
+             "prices no motion of the Table I tasks' size, where the action cost prices every motion by its size).", "",
+             "| task | paper | " + " | ".join(HEADLINE_COLUMNS) + " | CPU hours per run (" + " / ".join(HEADLINE_COLUMNS) + ") |",
+             "|" + "---|" * (len(HEADLINE_COLUMNS) + 3)]
     means: dict[str, list[float]] = {k: [] for k in HEADLINE_COLUMNS}
     ref_means: dict[str, list[float]] = {k: [] for k in HEADLINE_COLUMNS}
     for t in tasks:
@@ -252,7 +260,7 @@ def headline_section(s: dict) -> list[str]:
 # the ablations a reader asks about first, each as (base, row). Each ablation pairs against the defaults
 # it ran on: those of sessions 26-36 (`video_front`), or before session 26, when the forces stage scored
 # on p like the goal stage, `video_p`. Rows with fewer common seeds are left to the script.
-PAIRED_ROWS = (("video_front", "video"), ("video", "no_cem"), ("video", "goal_only"), ("video", "success"), ("video", "video_ac"),
+PAIRED_ROWS = (("video", CANDIDATE_VIDEO_ROW), ("video", "video_ws_noacost"), ("video_front", "video"), ("video", "no_cem"), ("video", "goal_only"), ("video", "success"), ("video", "video_ac"),
                ("video", "video_2k"), ("no_cem_alr5", "video_alr5"), ("video", "video_alr5"), ("video", "video_hidden"),
                ("video_corner", "video"),
                ("video_p", "video_front"), ("video_front", "no_cem_front"), ("video_p", "no_cem_p"),

@@ -189,6 +189,34 @@ def test_goal_anchor_is_the_goal_stages_actor_and_survives_resume(tmp_path, caps
     assert SingleTaskConfig().ddpg.goal_anchor == 0.0
 
 
+def test_workspace_cost_prices_the_tasks_own_workspace_in_both_stages_and_in_the_checkpoint(tmp_path, capsys):
+    """--set workspace_cost=W: the learner gets the executor's workspace box relative to the task's start
+    (its floor is the table under the held block), keeps it across the switch to the forces stage and in
+    its checkpoints, and a plan that dives under the table costs more than one that stays above it."""
+    from concept2robot.learn.single_task import train_seed
+    from concept2robot.sim.executor import WORKSPACE
+
+    run = tmp_path / "run"
+    base = ["train", "single", "--task", "104", "--reward", "success", "--warmup", "4", "--eval-every", "8",
+            "--eval-episodes", "2", "--workers", "1", "--json", "--out", str(run),
+            "--set", "workspace_cost=1.0", "workspace_reach=0.3"]
+    assert main(base + ["--episodes", "16"]) == 0  # goal stage, then forces from episode 8
+    capsys.readouterr()
+    learner, ckpt = load_policy(run, "last")
+    assert ckpt["state"]["stage"] == "forces" and learner.config.workspace_reach == 0.3
+    scenes = InitialScenes(104)
+    box = scenes.workspace_box([train_seed(0, i) for i in range(32)])
+    start_z = scenes.world.ee_state()[0][2]
+    scenes.close()
+    assert np.allclose(learner.workspace, box)
+    assert box[0, 2] == pytest.approx(WORKSPACE[2, 0] - start_z, abs=0.01) and -0.15 < box[0, 2] < -0.05
+    dive, stay = np.zeros((2, learner.trajectory.action_dim), np.float32)
+    dive[2], stay[2] = -0.4, -0.05
+    cost = learner.penalty(torch.as_tensor(np.stack([dive, stay])))
+    assert float(cost[0]) > 0.2 and float(cost[1]) == pytest.approx(0.0, abs=1e-6)
+    assert SingleTaskConfig().ddpg.workspace_cost == 0.0  # not a default (yet)
+
+
 def test_oracle_exploration_acts_the_perturbed_oracle_and_is_repeatable():
     """--oracle-explore swaps a fraction of a batch for the task's oracle (goal perturbed, forces kept),
     the same picks and noise for the same run seed and episode (resume acts as an uninterrupted run)."""

@@ -130,6 +130,16 @@ class TrajectoryModel:
         goal, forces = self.split(action)
         return self.rollout(goal, forces)
 
+    def path_response(self) -> tuple[np.ndarray, np.ndarray]:
+        """The path is linear in the action, the same in every dimension: y_t = from_goal[t] g +
+        sum_s from_forces[t, s] f_s. Returns (from_goal (T,), from_forces (T, T)); from_forces is 0 when
+        goal-only (the forces are ignored)."""
+        T = self.steps
+        from_goal = self.rollout(np.ones(DOF))[:, 0]
+        from_forces = np.stack([self.rollout(np.zeros(DOF), np.outer(np.eye(T)[s], np.ones(DOF)))[:, 0]
+                                for s in range(T)], axis=1)
+        return from_goal, from_forces
+
     # --- inverse --------------------------------------------------------------------------------
     def forces_for_path(self, path: np.ndarray, goal: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Forces (T, 7) that make the semi-implicit Euler system reproduce ``path`` (y_1..y_T) exactly.

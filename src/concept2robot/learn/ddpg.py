@@ -269,14 +269,10 @@ class DDPGCEM:
         self.actor_opt = _adam(self.actor, cfg.actor_lr, cfg.weight_decay)
         self.critic_opt = _adam(self.critic, cfg.critic_lr, cfg.weight_decay)
         self.goal_anchor_actor: Actor | None = None  # the goal stage's final actor (set_goal_anchor)
-        self.workspace: np.ndarray | None = None  # (2, 3) box of the grasp point relative to the start
-        self.set_workspace(None)
-        # the path is linear in the action: y_t = from_goal[t] g + sum_s from_forces[t, s] f_s, per dimension
-        unit = self.trajectory.rollout(np.ones(DOF))[:, 0]
-        pulses = np.stack([self.trajectory.rollout(np.zeros(DOF), np.eye(cfg.steps)[:, s, None] * np.ones(DOF))[:, 0]
-                           for s in range(cfg.steps)], axis=1)
-        self._path_from_goal = torch.as_tensor(unit, dtype=torch.float32, device=self.device)
-        self._path_from_forces = torch.as_tensor(pulses, dtype=torch.float32, device=self.device)
+        self.set_workspace(None)  # self.workspace: (2, 3) box of the grasp point relative to the start
+        from_goal, from_forces = self.trajectory.path_response()
+        self._path_from_goal = torch.as_tensor(from_goal, dtype=torch.float32, device=self.device)
+        self._path_from_forces = torch.as_tensor(from_forces, dtype=torch.float32, device=self.device)
         self.rng = np.random.default_rng(cfg.seed)
         self.episodes = 0  # exploring episodes acted so far (drives warm-up and noise)
         self.critic_steps = 0
@@ -318,7 +314,7 @@ class DDPGCEM:
         """The executor's workspace box (2, 3: low, high, m) relative to the start grasp point, for
         ``config.workspace_cost``; kept in checkpoints. The cost's box is it cut to +-``workspace_reach``
         (when set). None: no workspace box (the cost then prices only the reach, if set)."""
-        self.workspace = None if box is None else np.asarray(box, np.float64).reshape(2, 3)
+        self.workspace: np.ndarray | None = None if box is None else np.asarray(box, np.float64).reshape(2, 3)
         reach = self.config.workspace_reach
         priced = np.array([[-np.inf] * 3, [np.inf] * 3]) if self.workspace is None else self.workspace.copy()
         if reach:

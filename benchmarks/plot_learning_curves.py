@@ -3,7 +3,8 @@
 Reads benchmarks/results/single_task.json (written by single_task_bench.py) and draws, for each of the 8
 Table I tasks, one panel with a line per row (mean over its seeds, each seed faint) and the paper's
 single-task expert as a dashed level. Rows: the defaults' ``video``, ``goal_only`` and ``success`` (the
-earlier defaults' row where today's has no seed yet, as in the README's headline table), ``video_front``
+earlier defaults' row where today's has no seed yet, as in the README's headline table), ``video_acost20``
+(action cost 0.2 and no workspace cost, the defaults of sessions 37-48), ``video_front``
 (the front camera's classifier alone at the full force noise, the defaults of sessions 26-36) and
 ``video_p`` (p in both stages, the defaults before session 26, when the forces stage moved to log p),
 so the effect of each default change stays visible.
@@ -21,10 +22,12 @@ import numpy as np
 
 from update_readme import PAPER_SINGLE_TASK, RESULTS, headline_entry
 
-ROWS = {"video": "video (defaults: front + corner cameras)", "video_front": "video, front camera alone (sessions 26-36)",
+ROWS = {"video": "video (defaults: workspace cost, action cost 0.05)",
+        "video_acost20": "video, action cost 0.2 (sessions 37-48)",
+        "video_front": "video, front camera alone (sessions 26-36)",
         "video_p": "video, p in both stages (before 26)", "goal_only": "goal-only (H1)",
         "success": "success predicate (H3)"}
-COLOURS = dict(zip(ROWS, ("C0", "C7", "C3", "C2", "C1")))
+COLOURS = dict(zip(ROWS, ("C0", "C4", "C7", "C3", "C2", "C1")))
 
 
 def mean_curve(curves: dict[str, list]) -> tuple[np.ndarray, np.ndarray]:

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from concept2robot.learn.ddpg import DDPGConfig
+from concept2robot.rewards.reward import CLASSIFIER_REWARDS
 from concept2robot.learn.single_task import (STAGE1_CLASSIFIERS, STAGE1_EPISODES, SingleTaskConfig, stage1_ddpg_config,
                                              train_single)
 
@@ -73,15 +74,26 @@ def forces_setting(cfg: SingleTaskConfig) -> dict:
     return {"forces_reward_transform": cfg.forces_reward_transform} if differs else {}
 
 
+def costs_before_49(reward: str) -> dict:
+    """The action and workspace costs stage 1 ran with from session 14 to 48 (the rows of that time
+    record neither)."""
+    return {"action_cost": 0.2 if reward in CLASSIFIER_REWARDS else 0.0, "workspace_cost": 0.0}
+
+
 def recorded_set(overrides: dict, reward: str, episodes: int = STAGE1_EPISODES) -> dict:
     """The ``--set`` overrides as a row's settings record them, with the force noise the run used
-    whenever it is not DDPGConfig's own 0.2 (and never when it is). Why: the classifier rewards' default
-    moved to 0.05 in session 37, and a row run before that at 0.2 must not take in seeds run at 0.05
-    under the same command, nor the other way round."""
-    noise = stage1_ddpg_config(episodes, reward, **{k: v for k, v in overrides.items() if "." not in k}).force_noise_scale
-    recorded = {k: v for k, v in overrides.items() if k != "force_noise_scale"}
-    if noise != DDPGConfig.force_noise_scale:
-        recorded["force_noise_scale"] = noise
+    whenever it is not DDPGConfig's own 0.2 (and never when it is), and the same for the action and
+    workspace costs against those of sessions 14-48. Why: the classifier rewards' defaults moved (the force
+    noise to 0.05 in session 37, the costs in session 49), and a row run before must not take in seeds run
+    after under the same command, nor the other way round."""
+    learner = stage1_ddpg_config(episodes, reward, **{k: v for k, v in overrides.items() if "." not in k})
+    before = costs_before_49(reward)
+    recorded = {k: v for k, v in overrides.items() if k != "force_noise_scale" and k not in before}
+    for name, value in before.items():
+        if getattr(learner, name) != value:
+            recorded[name] = getattr(learner, name)
+    if learner.force_noise_scale != DDPGConfig.force_noise_scale:
+        recorded["force_noise_scale"] = learner.force_noise_scale
     return recorded
 
 
@@ -190,8 +202,10 @@ def main() -> None:
                 raise SystemExit(f"{kind}: settings other than c2r train single's defaults need a --tag, so "
                                  f"that the row {kind!r} keeps meaning the defaults")
             prev = result.get(str(task), {}).get(key, {})
-            if prev.get("settings") != settings:
-                prev = {}  # another budget, learner or reward: start the entry afresh
+            if prev and prev.get("settings") != settings:
+                raise SystemExit(f"task {task}: the row {key!r} ran other settings ({prev.get('settings')}); "
+                                 f"this command's are {settings}. Give another --tag, or move the row away "
+                                 f"first (benchmarks/move_rows.py {key}:NEW_NAME)")
             finals, bests = dict(prev.get("per_seed", {})), dict(prev.get("best_per_seed", {}))
             curves, cpu_seconds = dict(prev.get("curves", {})), prev.get("cpu_hours", 0.0) * 3600
             fidelity = dict(prev.get("own_episodes", {}))

@@ -57,28 +57,30 @@ def test_curve_metrics_read_the_learning_curves():
 
 
 def test_headline_table_shows_the_earlier_video_defaults_beside_todays():
-    """The README's stage-1 table: one column per default reward plus the video reward under the defaults
-    before session 37 and the candidate for the defaults, each with its own mean over the tasks it ran; a
-    task without that row leaves its cell empty."""
-    from update_readme import CANDIDATE_VIDEO_ROW, EARLIER_VIDEO_ROW, headline_section
+    """The README's stage-1 table: one column per default reward plus the video reward under the two
+    earlier defaults, each with its own mean over the tasks it ran; a task without that row leaves its
+    cell empty, and a default kind with no seed yet shows the newest earlier defaults' row, marked."""
+    from update_readme import EARLIER_VIDEO_ROWS, headline_section
 
     def row(per_seed, ref):
         return {"per_seed": per_seed, "success": sum(per_seed.values()) / len(per_seed), "reference_success": ref,
                 "cpu_hours": 0.4 * len(per_seed), "cpu_measure_per_seed": {s: "process" for s in per_seed}}
 
-    results = {"40": {"video": row({"0": 1.0, "1": 0.5}, 1.0), EARLIER_VIDEO_ROW: row({"0": 1.0}, 1.0)},
-               "42": {"video": row({"0": 0.0}, 0.5), EARLIER_VIDEO_ROW: row({"0": 0.5, "1": 0.0}, 1.0),
-                      CANDIDATE_VIDEO_ROW: row({"0": 1.0}, 1.0)},
+    latest, oldest = EARLIER_VIDEO_ROWS
+    results = {"40": {"video": row({"0": 1.0, "1": 0.5}, 1.0), latest: row({"0": 1.0}, 1.0),
+                      "goal_only_acost20": row({"0": 0.5}, 1.0), "goal_only_acost0": row({"0": 0.0}, 0.0)},
+               "42": {"video": row({"0": 0.0}, 0.5), latest: row({"0": 0.5, "1": 0.0}, 1.0),
+                      oldest: row({"0": 1.0}, 1.0)},
                "104": {"video": row({"0": 0.0}, 0.0)}}
     lines = headline_section(results)
     header = next(line for line in lines if line.startswith("| task |"))
-    assert header.split(" | ")[5] == EARLIER_VIDEO_ROW
+    assert header.split(" | ")[5:7] == [latest, oldest]
     cells = {line.split(" | ")[0][2:]: line.split(" | ") for line in lines if line.startswith("| ") and "---" not in line}
     assert cells["42"][5] == "0.25 (0.50, 0.00) [1.00]"
     assert cells["104"][5] == ""  # no run of the earlier row on 104
     assert cells["mean"][2] == "0.25 over 3 [0.50 over 3]"  # video: (0.75 + 0 + 0) / 3
     assert cells["mean"][5] == "0.62 over 2 [1.00 over 2]"  # the earlier row: (1.0 + 0.25) / 2
-    assert header.split(" | ")[6] == CANDIDATE_VIDEO_ROW  # the candidate for the defaults, where it ran
     assert cells["42"][6] == "1.00 (1.00) [1.00]" and cells["40"][6] == ""
     assert cells["mean"][6] == "1.00 over 1 [1.00 over 1]"
-    assert cells["40"][7].split(" / ")[3:] == ["0.40", "- |"]  # CPU hours per run of the earlier row, the candidate
+    assert cells["40"][3] == "0.50‡ (0.50) [1.00]"  # goal_only: the newest earlier defaults' row, marked
+    assert cells["40"][7].split(" / ")[3:] == ["0.40", "- |"]  # CPU hours per run of the two earlier rows

@@ -137,11 +137,12 @@ def test_cli_defaults_are_the_configs():
     args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused"])
     cfg = single_config(args)
     assert cfg.to_dict() == SingleTaskConfig(task=93, classifier=["builtin", "builtin-corner"]).to_dict()
-    # the video reward's defaults since session 37: front + corner cameras, a quarter of the force noise
-    assert (cfg.ddpg.force_noise_scale, cfg.ddpg.action_cost) == (0.05, 0.2)
+    # the video reward's defaults since session 37: front + corner cameras, a quarter of the force noise;
+    # since session 49 the workspace cost and a quarter of the action cost
+    assert (cfg.ddpg.force_noise_scale, cfg.ddpg.action_cost, cfg.ddpg.workspace_cost) == (0.05, 0.05, 1.0)
     args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused", "--reward", "success"])
     assert single_config(args).to_dict() == SingleTaskConfig(task=93, reward="success").to_dict()
-    assert single_config(args).ddpg.action_cost == 0.0
+    assert single_config(args).ddpg.action_cost == single_config(args).ddpg.workspace_cost == 0.0
     assert single_config(args).ddpg.force_noise_scale == 0.2  # the success reward keeps what it was measured with
     args = build_parser().parse_args(["train", "single", "--task", "93", "--out", "unused", "--classifier", "builtin",
                                       "--set", "force_noise_scale=0.2"])
@@ -214,7 +215,9 @@ def test_workspace_cost_prices_the_tasks_own_workspace_in_both_stages_and_in_the
     dive[2], stay[2] = -0.4, -0.05
     cost = learner.penalty(torch.as_tensor(np.stack([dive, stay])))
     assert float(cost[0]) > 0.2 and float(cost[1]) == pytest.approx(0.0, abs=1e-6)
-    assert SingleTaskConfig().ddpg.workspace_cost == 0.0  # not a default (yet)
+    # a default of the classifier rewards since session 49; the success reward was not measured with it
+    assert SingleTaskConfig().ddpg.workspace_cost == SingleTaskConfig(reward="image").ddpg.workspace_cost == 1.0
+    assert SingleTaskConfig(reward="success").ddpg.workspace_cost == 0.0
 
 
 def test_oracle_exploration_acts_the_perturbed_oracle_and_is_repeatable():
@@ -310,19 +313,28 @@ def test_benchmark_rows_record_the_forces_transform_they_ran():
 def test_benchmark_rows_record_the_force_noise_they_ran():
     """A row's ``set`` names the force noise whenever it is not DDPGConfig's 0.2, whether it came from
     --set or from the defaults: rows run at 0.2 before session 37 (``set`` {}) and seeds run at the
-    classifier rewards' 0.05 since then can never share an entry."""
+    classifier rewards' 0.05 since then can never share an entry. The same for the action and workspace
+    costs of session 49: the rows of sessions 14-48 (0.2 and 0, recorded as nothing) never take in seeds
+    of today's defaults, and the candidate's row, run with them spelt out, is today's `video`."""
     import sys
     from pathlib import Path
 
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
     from single_task_bench import default_settings, recorded_set
 
+    today = {"action_cost": 0.05, "workspace_cost": 1.0, "force_noise_scale": 0.05}
     assert default_settings("video")["classifier"] == ["builtin", "builtin-corner"]
-    assert default_settings("video")["set"] == default_settings("goal_only")["set"] == {"force_noise_scale": 0.05}
+    assert default_settings("video")["set"] == default_settings("goal_only")["set"] == today
     assert default_settings("success")["set"] == {} and default_settings("success")["classifier"] is None
-    assert recorded_set({}, "video") == {"force_noise_scale": 0.05}
-    assert recorded_set({"force_noise_scale": 0.05}, "video") == {"force_noise_scale": 0.05}
-    assert recorded_set({"force_noise_scale": 0.2}, "video") == {}  # what the rows before session 37 recorded
+    assert recorded_set({}, "video") == today
+    assert recorded_set({"force_noise_scale": 0.05}, "video") == today
+    assert recorded_set({"action_cost": 0.05, "workspace_cost": 1.0}, "video") == today  # the candidate's row
+    # what the rows of sessions 37-48 recorded (action cost 0.2, no workspace cost), and of 14-36
+    assert recorded_set({"action_cost": 0.2, "workspace_cost": 0}, "video") == {"force_noise_scale": 0.05}
+    assert recorded_set({"action_cost": 0.2, "workspace_cost": 0, "force_noise_scale": 0.2}, "video") == {}
+    assert recorded_set({"action_cost": 0, "workspace_cost": 1.0, "workspace_reach": 0.3}, "video") == {
+        "action_cost": 0, "workspace_cost": 1.0, "workspace_reach": 0.3, "force_noise_scale": 0.05}  # session 48's
+    assert recorded_set({"action_cost": 0.2}, "success") == {"action_cost": 0.2}
     assert recorded_set({"force_noise_scale": 0.05}, "success") == {"force_noise_scale": 0.05}
     assert recorded_set({"actor_input": "critic", "refine.every": 50}, "success") == {"actor_input": "critic",
                                                                                       "refine.every": 50}

@@ -53,9 +53,12 @@ from concept2robot.trajectory import DOF, TrajectoryModel
 
 
 STAGE1_GRIPPER_COST = 0.1  # measured with the 80-task classifier, goal-only: see DDPGConfig.gripper_cost
-STAGE1_ACTION_COST = 0.2  # the reference's reward shaping; measured with forces, 3 seeds on the 8 Table I
-# tasks (README, "Stage 1: what the runs showed"): see DDPGConfig.action_cost. A default of the classifier
-# rewards only (single_task.stage1_ddpg_config): it broke the success-predicate reward (42, 104, 105 at 0.00)
+STAGE1_ACTION_COST = 0.05  # a quarter of the reference's reward shaping (0.2, the default of sessions
+# 14-48), next to STAGE1_WORKSPACE_COST: at 0.2 it priced 42's carry below the task's 10 cm, at 0 the goal
+# runs to the box's corners (40: diagonal past the task's cone) and the end of a slide (86: 46 cm). See
+# DDPGConfig.action_cost and docs/stage1-findings.md, session 49. A default of the classifier rewards only
+# (single_task.stage1_ddpg_config): it broke the success-predicate reward (42, 104, 105 at 0.00)
+STAGE1_WORKSPACE_COST = 1.0  # the classifier rewards' default since session 49: see DDPGConfig.workspace_cost
 
 MOTION_STEP = np.array([0.2, 0.2, 0.12])  # m per axis: the largest step between a random motion's via-points
 MOTION_START, MOTION_END, MOTION_GAP = 0.15, 0.9, 0.15  # when its via-points are reached (episode fractions)
@@ -105,7 +108,8 @@ class DDPGConfig:
     # y, z, relative to their half range; set_workspace gives the box relative to the start). Why: the
     # executor clips such a plan, so it acts like one on the box's face, and without the action cost the
     # goal runs to the bounds (104: 35 cm under the table, where a lift after a release cannot be seen).
-    # Unlike action_cost it prices nothing the robot can execute (the put). 0: off.
+    # Unlike action_cost it prices nothing the robot can execute (the put). 0 here (the plain learner);
+    # stage 1 uses STAGE1_WORKSPACE_COST with a classifier reward, since session 49.
     workspace_reach: float = 0.0  # m: with workspace_cost, the box is also cut to +-workspace_reach
     # about the start on each axis (0: the workspace alone). Why: inside the workspace the classifier
     # still pays a slide run to the bounds (86: 46 cm, lifting the cube 3.4 cm off the table), where

@@ -43,7 +43,7 @@ from ..provenance import code_version
 from ..rewards.reward import CLASSIFIER_REWARDS
 from ..rewards.robot_negatives import RefineConfig
 from ..trajectory import DOF, TrajectoryModel
-from .ddpg import STAGE1_ACTION_COST, STAGE1_GRIPPER_COST, DDPGCEM, DDPGConfig
+from .ddpg import STAGE1_ACTION_COST, STAGE1_GRIPPER_COST, STAGE1_WORKSPACE_COST, DDPGCEM, DDPGConfig
 
 EVAL_SEED_BASE = 1_000_000  # test scenes never overlap training scenes (train seeds are below this)
 VALIDATION_SEED_BASE = 2_000_000  # validation scenes (checkpoint selection) overlap neither
@@ -62,8 +62,11 @@ def stage1_ddpg_config(episodes: int = STAGE1_EPISODES, reward: str = "video", *
     """The learner of stage 1's measured runs, for a run of ``episodes`` episodes on ``reward``.
 
     150 random warm-up episodes, exploration noise decaying over the whole run, batch 32, the gripper
-    cost, and for the classifier rewards only the action cost and a quarter of the force noise. The
-    action cost keeps a classifier from paying for motions pushed to the bounds, but a 0/1 success reward
+    cost, and for the classifier rewards only the action cost, the workspace cost and a quarter of the
+    force noise. The workspace cost keeps the plan where the executor can follow it (a classifier pays
+    for plans that dive under the table or run past the workspace's face); the small action cost keeps it
+    off the bounds inside the workspace without shortening the motions the tasks need (42's 10 cm carry,
+    which the action cost of sessions 14-48, 0.2, cut short). A 0/1 success reward
     gives the critic no slope to set against it, and the cost then shrinks the motion to nothing (42,
     104, 105 fell to 0.00). The full force noise cut a classifier's reward about fivefold at every carry
     length on 42 (session 31), so the critic learnt from spoilt episodes. ``fields`` override any
@@ -75,6 +78,7 @@ def stage1_ddpg_config(episodes: int = STAGE1_EPISODES, reward: str = "video", *
             "gripper_cost": STAGE1_GRIPPER_COST}
     if reward in CLASSIFIER_REWARDS:
         base["force_noise_scale"] = STAGE1_FORCE_NOISE
+        base["workspace_cost"] = STAGE1_WORKSPACE_COST
     return DDPGConfig.from_dict({**base, **fields})
 
 

@@ -45,12 +45,16 @@ def test_train_resume_eval(tmp_path, capsys):
     chosen = max(range(len(curve)), key=lambda i: (curve[i]["validation_reward"], -i))
     assert second["selected"]["episode"] == curve[chosen]["episode"]
     assert second["selected_success"] == curve[chosen]["success_rate"]
-    selected, sel_ckpt = load_policy(run)  # the default
+    selected, sel_ckpt = load_policy(run, "selected")
     assert sel_ckpt["loaded_from"] == "selected.pt" and selected.episodes == curve[chosen]["episode"]
+    assert load_policy(run)[1]["loaded_from"] == "last.pt"  # the default: the final policy, as the benchmarks report
     assert main(["eval", "--policy", str(run), "--episodes", "4", "--workers", "1", "--json"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert res["task"] == 45 and res["episodes"] == 4 and 0.0 <= res["success_rate"] <= 1.0
-    assert res["checkpoint"] == "selected"
+    assert res["checkpoint"] == "last"
+    assert main(["eval", "--policy", str(run), "--episodes", "2", "--workers", "1", "--checkpoint", "selected",
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["checkpoint"] == "selected"
     assert res["reference_success_rate"] is None  # 45 is not a Table I task
     # on a Table I task the reference implementation's predicate is reported too, and it is looser
     assert main(["eval", "--policy", str(run), "--task", "87", "--episodes", "4", "--workers", "1", "--json"]) == 0

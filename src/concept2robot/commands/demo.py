@@ -103,7 +103,7 @@ def cmd_demo(args) -> int:
     report["stage1"] = {k: summary[k] for k in ("final_success", "selected_success", "best_success", "episodes", "curve")}
 
     print("5/5 videos of the oracle and the learned policy")
-    learner, _ = load_policy(run, "selected")
+    learner, _ = load_policy(run, "last")
     scenes = InitialScenes(args.task, args.robot_look)
     image = scenes.images([7])
     action = learner.act(image, [learner_instruction(args.task)], explore=False)[0]

@@ -9,10 +9,10 @@ def register(sub) -> None:
     p.add_argument("--policy", required=True, help="run directory of `c2r train single`")
     p.add_argument("--task", default=None, help="task id (default: the one it was trained on)")
     p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--checkpoint", choices=["selected", "best", "last"], default="selected",
-                   help="selected: best by the reward on validation scenes (default; falls back to last in runs "
-                        "from before it existed); best: best by the success predicate on the test scenes "
-                        "(optimistic); last")
+    p.add_argument("--checkpoint", choices=["selected", "best", "last"], default="last",
+                   help="last: the final policy (default; what the benchmarks report); selected: best by the "
+                        "reward on validation scenes (falls back to last in runs from before it existed); best: "
+                        "best by the success predicate on the test scenes (optimistic)")
     p.add_argument("--no-cem", action="store_true")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--device", default=None, help="cpu or cuda (default: the device it was trained on)")

@@ -337,7 +337,7 @@ def single_section(s: dict) -> list[str]:
              "(`c2r tasks list`; e.g. 87: held and moved > 10 cm left, with no cone or lift limit), which the "
              "paper's figures used; filled in for earlier runs by `python benchmarks/reference_predicate_eval.py`. "
              "*Selected by the reward*: the test success of the checkpoint whose mean reward on 20 separate "
-             "validation scenes was highest among the evaluations (`selected.pt`, what `c2r eval` loads by default; "
+             "validation scenes was highest among the evaluations (`selected.pt`, `c2r eval --checkpoint selected`; until session 50 its default, now the final policy; "
              "no success predicate is used to choose it); empty for runs from before it existed. *Best during "
              "training*: the best test success of any evaluation, an optimistic figure. "
              "Commands:", ""]

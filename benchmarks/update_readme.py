@@ -206,6 +206,8 @@ def headline_section(s: dict) -> list[str]:
              "(workspace cost 1.0) and a quarter of the action cost before (0.05, was 0.2): the `video` and `no_cem` "
              "seeds ran as `--set action_cost=0.05 workspace_cost=1.0 --tag ws_acost05`, today's defaults spelt out "
              "(run directories `{task}_{kind}_ws_acost05_s{seed}`), and their rows were moved to the plain names; "
+             "the seeds of session 50 (every `goal_only` seed, and the other rows' newer ones: `command_per_seed` in "
+             "the JSON) ran those defaults without `--set` or a tag (directories `{task}_{kind}_s{seed}`); "
              "the defaults of sessions 37-48 are the rows `video_acost20` (a column here), `no_cem_acost20` and "
              "`goal_only_acost20`. "
              "Since session 37 the classifier rewards read the front and corner cameras and explore the forces at a "

@@ -52,10 +52,10 @@ def test_train_resume_eval(tmp_path, capsys):
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert res["task"] == 45 and res["episodes"] == 4 and 0.0 <= res["success_rate"] <= 1.0
     assert res["checkpoint"] == "last"
+    assert res["reference_success_rate"] is None  # 45 is not a Table I task
     assert main(["eval", "--policy", str(run), "--episodes", "2", "--workers", "1", "--checkpoint", "selected",
                  "--json"]) == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["checkpoint"] == "selected"
-    assert res["reference_success_rate"] is None  # 45 is not a Table I task
     # on a Table I task the reference implementation's predicate is reported too, and it is looser
     assert main(["eval", "--policy", str(run), "--task", "87", "--episodes", "4", "--workers", "1", "--json"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])

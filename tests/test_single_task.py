@@ -123,6 +123,9 @@ def test_set_overrides_reach_the_learner_and_bad_ones_are_named(tmp_path, capsys
     old = SingleTaskConfig().to_dict()
     del old["ddpg"]["gripper_cost"]  # a config saved before the field existed ran without the price
     assert SingleTaskConfig.from_dict(old).ddpg.gripper_cost == 0.0
+    newer = {**SingleTaskConfig().to_dict(), "retreat": 0.0}  # saved by a version with a setting this one lacks
+    with pytest.raises(ValueError, match=r"unknown SingleTaskConfig field\(s\) \['retreat'\].*that version"):
+        SingleTaskConfig.from_dict(newer)
     assert main(["eval", "--policy", str(run), "--episodes", "2", "--workers", "1", "--device", "cpu", "--json"]) == 0
     capsys.readouterr()
     assert main(base + [str(tmp_path / "bad"), "--set", "critic_head=3"]) == 2

@@ -34,7 +34,7 @@ import json
 import os
 import time
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields as dataclass_fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -176,6 +176,10 @@ class SingleTaskConfig:
     @classmethod
     def from_dict(cls, d: dict) -> "SingleTaskConfig":
         d = dict(d)
+        unknown = sorted(set(d) - {f.name for f in dataclass_fields(cls)})
+        if unknown:
+            raise ValueError(f"unknown SingleTaskConfig field(s) {unknown}: this run was saved by another version of "
+                             "concept2robot, one with these settings; load it with that version")
         if "forces_reward_transform" not in d:  # saved before session 25: one transform in both stages
             d["forces_reward_transform"] = d.get("reward_transform") or default_goal_transform(d.get("refine"))
         d["ddpg"] = DDPGConfig.from_dict(d.get("ddpg", {}))

@@ -330,3 +330,42 @@ def test_a_hidden_actor_moves_the_objects_alike_unseen_and_a_data_set_keeps_one_
     assert dataset_actor(root) == "hidden" and dataset_actor(tmp_path) == "hand"
     with pytest.raises(ValueError, match="--hide-actor"):
         generate(root, [93], DemoConfig(per_task=2, workers=1), progress=False)
+
+
+def test_merge_joins_near_misses_made_two_ways_and_keeps_each_clip_kind(tmp_path):
+    """Two data sets of task 104 (hold-on near misses, turned ones) merged into one: every clip is there
+    once, in its split, with a video; colliding ids move to the next free attempt of their own block, so a
+    near miss still names the task it spoils; the classifier's data set reads it; generate refuses to
+    resume it, and sources filmed from another camera are refused."""
+    from concept2robot.demos.generate import NEAR_MISS_BASE, clip_kind
+    from concept2robot.demos.merge import merge_datasets
+    from concept2robot.rewards.training import _NearMissTargets
+
+    held, turned = tmp_path / "held", tmp_path / "turned"
+    generate(held, [104], DemoConfig(per_task=1, workers=1, near_miss_per_task=2, near_miss_raise=(0.0, 0.0)),
+             progress=False)
+    generate(turned, [104], DemoConfig(per_task=1, workers=1, near_miss_per_task=2, max_attempts_factor=3),
+             progress=False)
+    out = tmp_path / "both"
+    summary = merge_datasets([held, turned], out)
+    splits = {s: json.loads((out / f"{s}.json").read_text()) for s in ("train", "validation", "background")
+              if (out / f"{s}.json").exists()}
+    ids = [e["id"] for es in splits.values() for e in es]
+    assert len(ids) == len(set(ids)) == sum(summary["clips"].values())
+    assert len(splits["background"]) == 4 and sum(len(es) for s, es in splits.items() if s != "background") == 2
+    assert all((out / "videos" / f"{i}.webm").exists() for i in ids)
+    assert summary["moved"] >= 3  # the second source's demo and both near misses collided with the first's
+    assert all(clip_kind(int(e["id"]) // ID_STRIDE) == ("near_miss", 104) for e in splits["background"])
+    record = json.loads((out / "merged.json").read_text())
+    assert [s["near_miss"] for s in record["sources"]] == [{"raise_m": [0.0, 0.0]}, {"turn_degrees": [40.0, 80.0]}]
+    bg = _NearMissTargets(SthSthDataset(out, "background", clip_len=4, size=32, short_side=40))
+    assert bg.near_misses == 4 and bg[0] is not None and bg[0][1] == 104
+    with pytest.raises(ValueError, match="merged data set"):
+        generate(out, [104], DemoConfig(per_task=2, workers=1), progress=False)
+    with pytest.raises(ValueError, match="not empty"):
+        merge_datasets([held, turned], out)
+    side = tmp_path / "side"
+    generate(side, [93], DemoConfig(per_task=1, workers=1, camera="side"), progress=False)
+    with pytest.raises(ValueError, match="filmed differently"):
+        merge_datasets([held, side], tmp_path / "mixed")
+    assert NEAR_MISS_BASE + 104 == int(splits["background"][0]["id"]) // ID_STRIDE

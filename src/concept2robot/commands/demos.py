@@ -1,4 +1,4 @@
-"""`c2r demos generate`: demonstration videos by the non-robot hand, in the Sth-Sth v2 layout."""
+"""`c2r demos generate` / `merge`: demonstration videos by the non-robot hand, in the Sth-Sth v2 layout."""
 from __future__ import annotations
 
 import json
@@ -44,6 +44,13 @@ def register(sub) -> None:
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--json", action="store_true", help="print the yield table as JSON")
     g.set_defaults(func=cmd_generate)
+    m = dsub.add_parser("merge", help="several data sets as one new one (e.g. near misses made two ways), for "
+                                      "one classifier")
+    m.add_argument("sources", nargs="+", help="data set roots in the Sth-Sth v2 layout (same labels, camera, actor)")
+    m.add_argument("--out", required=True, help="the new data set's root (must not exist or be empty)")
+    m.add_argument("--copy", action="store_true", help="copy the videos (default: hard links where possible)")
+    m.add_argument("--json", action="store_true", help="print the summary as JSON")
+    m.set_defaults(func=cmd_merge)
     p.set_defaults(func=lambda a: (p.print_help(), 0)[1])
 
 
@@ -92,4 +99,17 @@ def cmd_generate(args) -> int:
     short = [t for t in tasks if stats.get(str(t), {}).get("kept", 0) < args.per_task]
     if short:
         print(f"warning: fewer than {args.per_task} kept for tasks {short} (low yield)")
+    return 0
+
+
+def cmd_merge(args) -> int:
+    from ..demos.merge import merge_datasets
+
+    summary = merge_datasets(args.sources, args.out, link=not args.copy)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        clips = ", ".join(f"{n} {split}" for split, n in summary["clips"].items())
+        print(f"merged {len(summary['sources'])} data sets into {summary['out']}: {clips} clips "
+              f"({summary['moved']} given new ids; merged.json says which)")
     return 0

@@ -560,9 +560,11 @@ def generate(out: str | os.PathLike, tasks: list[int], config: DemoConfig, progr
     from tqdm import tqdm
 
     from ..tasks.registry import get_task
+    from .merge import refuse_merged
     from .sthsth import SthSthWriter
 
     out = Path(out)
+    refuse_merged(out)
     writer = SthSthWriter(out, fps=config.fps)
     yield_path = out / YIELD_FILE
     stats = yield_table(out)

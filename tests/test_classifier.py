@@ -23,6 +23,7 @@ from concept2robot.rewards.reward import (
     transform_probability,
 )
 from concept2robot.rewards.training import (
+    CLOSE_CAMERA,
     CORNER_CAMERA,
     CheckpointMismatchError,
     builtin_classifier_path,
@@ -325,6 +326,10 @@ def test_export_keeps_the_rewards_and_the_shipped_classifier_loads(trained, data
     corner = checkpoint_info("builtin-corner")["config"]
     assert corner["camera"] == CORNER_CAMERA and set(corner["trained_classes"]) == set(task_ids())
     assert VideoClassifierReward("builtin-corner").views == (CORNER_CAMERA,)
+    # "builtin-close": the close camera's, whose background split held near misses of the puts
+    close = checkpoint_info("builtin-close")["config"]
+    assert close["camera"] == CLOSE_CAMERA and set(close["trained_classes"]) == set(task_ids())
+    assert close["near_miss_clips"] >= 80 + 2 * 40 and VideoClassifierReward("builtin-close").views == (CLOSE_CAMERA,)
 
 
 def test_stage1_refuses_a_classifier_that_never_saw_the_task(trained):

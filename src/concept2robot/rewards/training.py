@@ -78,15 +78,20 @@ BUILTIN = "builtin"  # the name that stands for the classifier shipped with the 
 BUILTIN_SIDE = "builtin-side"  # the shipped classifier of the side camera's view
 BUILTIN_CORNER = "builtin-corner"  # the shipped classifier of a camera at the table's front-left corner
 CORNER_CAMERA = "1,0.65,0.7:0.5,0.05,0.05"  # its pose (sim.world.camera_named): eye:target in metres
+BUILTIN_CLOSE = "builtin-close"  # the shipped classifier of a camera close to the puts, on the robot's right
+CLOSE_CAMERA = "0.52,-0.42,0.4:0.52,0.04,0.03"  # its pose: 0.46 m from the put, aimed at the table
 
 # Each shipped name -> its file in the package's data folder; how each was made is in its ``config``.
 # builtin-side and builtin-corner are the builtin fine-tuned for 10 epochs on the same kind of
 # demonstrations filmed from that camera (``c2r demos generate --camera ...``); with the builtin each makes
 # a reward that sees motion along the front camera's axis (``--classifier builtin builtin-side``;
 # docs/stage1-findings.md, sessions 27-28). The corner one also sees the pulls' axis at an angle, which
-# the side camera looks along.
+# the side camera looks along. builtin-close (session 52, `cls80zoomt`) is the builtin fine-tuned for 24 epochs
+# on clips from the close camera with the letting-go tasks' hold-on near misses and the puts (104, 105)
+# turned off their line, so it pays a put behind the box, let go, above a hold or a put beside it
+# (benchmarks/results/put_probe.json); an experiment's reward for the puts, not a default.
 SHIPPED = {BUILTIN: "classifier_80tasks_bg.pt", BUILTIN_SIDE: "classifier_80tasks_side.pt",
-           BUILTIN_CORNER: "classifier_80tasks_corner.pt"}
+           BUILTIN_CORNER: "classifier_80tasks_corner.pt", BUILTIN_CLOSE: "classifier_80tasks_close.pt"}
 SHIPPED_DIR = Path(__file__).resolve().parent.parent / "data"
 
 
@@ -101,7 +106,8 @@ def builtin_classifier_path() -> Path:
 
 
 def resolve_checkpoint(path: str | os.PathLike) -> Path:
-    """A ``SHIPPED`` name (``"builtin"``, ``"builtin-side"``, ``"builtin-corner"``) -> its file; anything else is a path."""
+    """A ``SHIPPED`` name (``"builtin"``, ``"builtin-side"``, ``"builtin-corner"``, ``"builtin-close"``) -> its file;
+    anything else is a path."""
     return SHIPPED_DIR / SHIPPED[str(path)] if str(path) in SHIPPED else Path(path)
 
 

@@ -53,6 +53,17 @@ def _new_id(vid: str, taken: set[str], next_attempt: dict[int, int]) -> str:
     return f"{vid}_{k}"
 
 
+def _place(src: Path, dst: Path, link: bool) -> None:
+    """A hard link to ``src`` at ``dst`` where ``link`` and the file system allow it, else a copy."""
+    if link:
+        try:
+            os.link(src, dst)
+            return
+        except OSError:  # another file system, or links not supported
+            pass
+    shutil.copy2(src, dst)
+
+
 def merge_datasets(sources: list[str | os.PathLike], out: str | os.PathLike, link: bool = True) -> dict:
     """Copy (hard-link where the file system allows, with ``link``) every clip of ``sources`` into the new data
     set ``out``, each in its split; a clip whose id is taken gets the next free id of its kind and task.
@@ -105,12 +116,7 @@ def merge_datasets(sources: list[str | os.PathLike], out: str | os.PathLike, lin
                 if new != vid:
                     record["moved"].setdefault(str(s), {})[vid] = new
                 dst = out / "videos" / f"{new}{src.suffix}"
-                try:
-                    if not link:
-                        raise OSError
-                    os.link(src, dst)
-                except OSError:
-                    shutil.copy2(src, dst)
+                _place(src, dst, link)
                 merged[split].append({**e, "id": new})
         record["sources"].append({"path": str(s), "clips": per_split,
                                   **{name.removesuffix(".json"): _read_json(s / name) for name in KEPT_STYLES}})
